@@ -1,0 +1,94 @@
+"""The `fwbc` command: one entry point, subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def _record(args: argparse.Namespace) -> int:
+    from fwbc.data.stream import read_stream
+    from fwbc.sim.recorder import record
+
+    res = record(
+        args.scenario,
+        args.seconds,
+        args.seed,
+        args.out,
+        push_n=args.push_n,
+        payload_kg=args.payload_kg,
+        cameras=args.cameras,
+        image_px=args.image_px,
+    )
+    st = read_stream(res.stream_path)
+    _summary(st, res.stream_path, res.fell)
+    return 1 if res.fell else 0
+
+
+def _summary(st: dict, path: Path, fell: bool) -> None:
+    pos = st["gt_base_pos"]
+    f = np.linalg.norm(st["gt_wrench_ee"][:, :3], axis=1)
+    print(f"wrote {path} ({len(st['t_s'])} ticks at 200 Hz, {st['t_s'][-1]:.2f} s)")
+    print(
+        f"  base travel {np.linalg.norm(pos[-1, :2] - pos[0, :2]):.3f} m, height {pos[:, 2].min():.3f}–"
+        f"{pos[:, 2].max():.3f} m, max |f_E| {f.max():.1f} N, contact ticks {int(np.sum(st['gt_contact']))}"
+        f"{', FELL' if fell else ''}"
+    )
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from fwbc.data.stream import read_stream
+    from fwbc.eval.plots import plot_episode
+    from fwbc.sim.recorder import record
+
+    out = Path(args.out)
+    res = record("wall", args.seconds, args.seed, out, push_n=args.push_n)
+    st = read_stream(res.stream_path)
+    _summary(st, res.stream_path, res.fell)
+    png = plot_episode(
+        st, out / "demo.png", title=f"drive, reach, push the wall with {args.push_n:.0f} N (seed {args.seed})"
+    )
+    print(f"plot: {png}")
+    return 1 if res.fell else 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from fwbc.sim.scenarios import SCENARIOS
+
+    p = argparse.ArgumentParser(prog="fwbc", description=__doc__)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    d = sub.add_parser("demo", help="scripted episode: drive, reach, push against a wall; stream + plot")
+    d.add_argument("--out", default="fwbc_out")
+    d.add_argument("--seconds", type=float, default=14.0)
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--push-n", type=float, default=40.0)
+    d.set_defaults(func=_demo)
+
+    sim = sub.add_parser("sim", help="simulation tools").add_subparsers(dest="sim_cmd", required=True)
+    r = sim.add_parser("record", help="record a scenario's 200 Hz stream as parquet")
+    r.add_argument("--scenario", required=True, choices=SCENARIOS)
+    r.add_argument("--seconds", type=float, default=10.0)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--out", default="fwbc_out")
+    r.add_argument("--push-n", type=float, default=50.0, help="push force at E for --scenario push (N)")
+    r.add_argument("--payload-kg", type=float, default=0.72, help="payload mass for --scenario payload (kg)")
+    r.add_argument("--cameras", action="store_true", help="also render base/hand/third cameras at 15 Hz")
+    r.add_argument("--image-px", type=int, default=96)
+    r.set_defaults(func=_record)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as e:  # bad input: a clear message, no traceback
+        print(f"fwbc: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

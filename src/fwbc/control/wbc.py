@@ -1,0 +1,240 @@
+"""Whole-body controller: base velocity + arm targets → joint driver set-points, at 200 Hz.
+
+- Legs: posture servo. Each leg's hip→wheel extension is set from the body height, plus a pitch
+  and roll correction from the IMU (PD on attitude, a fraction of the full geometric correction so
+  the body stays compliant), solved in closed form; the feed-forward is the leg rows of
+  g(q) − Σ J_wheelᵀ λ with the support forces λ split front/rear by the COM (Pinocchio).
+- Wheels: swerve. Each leg has a steering joint above its wheel (docs/robot.md: a skid-steered
+  0.63 m × 0.30 m footprint scrubs and cannot turn in place or track vy); steer angles and wheel
+  speeds come from (vx, vy, ωz) with a PI loop on the gyro yaw rate.
+- Arm: joint servo with gravity feed-forward from the nominal Pinocchio model (with the IMU's
+  base orientation). No gravcomp in the physics: the base feels every arm load. Optional E-pose
+  targets (in B) go through damped-least-squares IK.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from fwbc.robot.description import (
+    ARM_JOINT_NAMES,
+    LEG_JOINT_NAMES,
+    LEG_NAMES,
+    STEER_JOINT_NAMES,
+    RobotFigures,
+    leg_signs,
+)
+from fwbc.robot.interface import JointCommand, ProprioSample
+from fwbc.robot.kinematics import leg_ik_sagittal
+from fwbc.robot.pin_model import PinRobot, quat_wxyz_to_xyzw
+
+GRAVITY_MPS2 = 9.81
+
+
+@dataclass(frozen=True)
+class WBCConfig:
+    vx_limit_mps: float = 1.0
+    vy_limit_mps: float = 0.5
+    wz_limit_rps: float = 1.5
+    attitude_kp: float = 0.5  # fraction of the geometric leg-length correction per rad of tilt
+    attitude_kd_s: float = 0.03
+    max_extension_change_m: float = 0.06
+    steer_hold_speed_mps: float = 0.01
+    yaw_rate_kp: float = 1.0
+    yaw_rate_ki_per_s: float = 3.0
+    yaw_integral_limit_rps: float = 1.0
+    ik_damping: float = 0.05
+    ik_iterations: int = 3
+
+
+@dataclass
+class WBCCommand:
+    """What the policy / operator asks of the whole body at one 200 Hz tick."""
+
+    base_vel_cmd: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (vx m/s, vy m/s, ωz rad/s) in B
+    arm_q_target: np.ndarray | None = None  # (6,) rad
+    ee_target_body: tuple[np.ndarray, np.ndarray] | None = None  # (pos (3,) m, quat wxyz (4,)) of E in B
+    arm_tau_ff: np.ndarray = field(default_factory=lambda: np.zeros(6))  # N·m, e.g. an operator's Jᵀf
+    gripper_q_target: float = 0.04  # m, one finger's stroke (0 = closed)
+    body_height_m: float | None = None
+
+    def validate(self) -> None:
+        for name in ("base_vel_cmd", "arm_q_target", "arm_tau_ff"):
+            v = getattr(self, name)
+            if v is not None and not np.all(np.isfinite(np.asarray(v, float))):
+                raise ValueError(f"WBCCommand.{name} is not finite: {v}")
+        if not np.isfinite(self.gripper_q_target):
+            raise ValueError("WBCCommand.gripper_q_target is not finite")
+        if self.ee_target_body is not None and not all(np.all(np.isfinite(x)) for x in self.ee_target_body):
+            raise ValueError("WBCCommand.ee_target_body is not finite")
+
+
+def roll_pitch_from_quat_wxyz(q: np.ndarray) -> tuple[float, float]:
+    w, x, y, z = q
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    return float(roll), float(pitch)
+
+
+class WBC:
+    def __init__(
+        self, config: WBCConfig | None = None, figures: RobotFigures | None = None, pin_robot: PinRobot | None = None
+    ):
+        self.cfg = config or WBCConfig()
+        self.fig = figures or RobotFigures()
+        self.pr = pin_robot or PinRobot.build(self.fig)
+        mdl = self.pr.model
+        self._q = pin.neutral(mdl)
+        self._q_arm = np.array([self.pr.joint_q_index(n) for n in ARM_JOINT_NAMES])
+        self._q_leg = np.array([self.pr.joint_q_index(n) for n in LEG_JOINT_NAMES])
+        self._v_arm = self.pr.arm_v_idx
+        self._v_leg = np.array([self.pr.joint_v_index(n) for n in LEG_JOINT_NAMES])
+        self._q_steer = np.array([self.pr.joint_q_index(n) for n in STEER_JOINT_NAMES])
+        self._q_grip = np.array([self.pr.joint_q_index(n) for n in ("gripper_left", "gripper_right")])
+        lg = self.fig.legs
+        self.half_track_m = lg.hip_y_m + lg.abad_offset_y_m + lg.wheel_offset_y_m
+        self.leg_xy = np.array([[s[0] * lg.hip_x_m, s[1] * self.half_track_m] for s in map(leg_signs, LEG_NAMES)])
+        self._ik_q = pin.neutral(mdl)
+        self._weight_n = pin.computeTotalMass(mdl) * GRAVITY_MPS2  # base at identity: E placement relative to B
+        self.reset()
+
+    def reset(self) -> None:
+        self._yaw_int = 0.0
+        self.last_exec = np.zeros(3)
+        self._arm_q_target = None
+        self._steer_hold = np.zeros(4)
+
+    def clip_base_command(self, u: np.ndarray) -> np.ndarray:
+        lim = np.array([self.cfg.vx_limit_mps, self.cfg.vy_limit_mps, self.cfg.wz_limit_rps])
+        return np.clip(np.asarray(u, float), -lim, lim)
+
+    @property
+    def base_limits(self) -> np.ndarray:
+        return np.array([self.cfg.vx_limit_mps, self.cfg.vy_limit_mps, self.cfg.wz_limit_rps])
+
+    def step(self, s: ProprioSample, cmd: WBCCommand) -> JointCommand:
+        cmd.validate()
+        cfg, fig, lg = self.cfg, self.fig, self.fig.legs
+        dt = 1.0 / 200.0
+        # ---- state for the nominal model (base position is irrelevant for g and J)
+        q = self._q
+        q[3:7] = quat_wxyz_to_xyzw(s.imu_quat_wxyz)
+        q[self._q_leg] = s.leg_q
+        q[self._q_arm] = s.arm_q
+        q[self._q_steer] = s.steer_q
+        q[self._q_grip] = s.gripper_q
+        mdl, data = self.pr.model, self.pr.data
+        g = pin.computeGeneralizedGravity(mdl, data, q)
+        pin.computeJointJacobians(mdl, data, q)
+        com = pin.centerOfMass(mdl, data, q, False)
+
+        # ---- legs: posture servo
+        roll, pitch = roll_pitch_from_quat_wxyz(s.imu_quat_wxyz)
+        u_pitch = cfg.attitude_kp * pitch + cfg.attitude_kd_s * s.imu_gyro[1]
+        u_roll = cfg.attitude_kp * roll + cfg.attitude_kd_s * s.imu_gyro[0]
+        base_ext = (cmd.body_height_m or fig.nominal_base_height_m) - lg.wheel_radius_m
+        leg_q_des = np.zeros(12)
+        lim = cfg.max_extension_change_m
+        for i in range(4):
+            x_i, y_i = self.leg_xy[i]
+            dext = min(max(x_i * u_pitch - y_i * u_roll, -lim), lim)
+            hip, knee = leg_ik_sagittal(0.0, -(base_ext + dext), lg.thigh_m, lg.shank_m)
+            leg_q_des[3 * i + 1] = hip
+            leg_q_des[3 * i + 2] = knee
+        # support forces split front/rear by the COM position in B (COM in world minus base, rotated)
+        rot = pin.Quaternion(*s.imu_quat_wxyz).toRotationMatrix()
+        com_b = rot.T @ (com - q[0:3])
+        x_f, x_r = lg.hip_x_m, -lg.hip_x_m
+        frac_front = min(max((com_b[0] - x_r) / (x_f - x_r), 0.1), 0.9)
+        weight = self._weight_n
+        tau_leg_ff = g[self._v_leg].copy()
+        for i, jid in enumerate(self.pr.wheel_joint_ids):
+            lam = weight * (frac_front if i < 2 else 1 - frac_front) / 2
+            jac = pin.getJointJacobian(mdl, data, jid, pin.LOCAL_WORLD_ALIGNED)
+            tau_leg_ff -= jac[2, self._v_leg] * lam
+
+        # ---- wheels: swerve (steer + drive) with yaw-rate PI on the gyro
+        u = self.clip_base_command(cmd.base_vel_cmd)
+        self.last_exec = u
+        err = float(u[2] - s.imu_gyro[2])
+        ilim = cfg.yaw_integral_limit_rps
+        self._yaw_int = min(max(self._yaw_int + cfg.yaw_rate_ki_per_s * err * dt, -ilim), ilim)
+        wz = u[2] + cfg.yaw_rate_kp * err + self._yaw_int
+        steer_q_des, wheel = self.swerve(u[0], u[1], wz, s.steer_q)
+        # ---- arm: joint servo + gravity feed-forward
+        if cmd.ee_target_body is not None:
+            start = self._arm_q_target if self._arm_q_target is not None else s.arm_q
+            arm_q_des = self.solve_arm_ik(start, *cmd.ee_target_body)
+        elif cmd.arm_q_target is not None:
+            arm_q_des = np.asarray(cmd.arm_q_target, float)
+        else:
+            arm_q_des = self._arm_q_target if self._arm_q_target is not None else s.arm_q.copy()
+        self._arm_q_target = arm_q_des
+        tau_arm_ff = g[self._v_arm] + np.asarray(cmd.arm_tau_ff, float)
+        return JointCommand(
+            arm_q_des=arm_q_des,
+            arm_dq_des=np.zeros(6),
+            arm_tau_ff=tau_arm_ff,
+            leg_q_des=leg_q_des,
+            leg_tau_ff=tau_leg_ff,
+            steer_q_des=steer_q_des,
+            wheel_dq_des=wheel,
+            gripper_q_des=float(np.clip(cmd.gripper_q_target, 0.0, fig.arm.finger_stroke_m)),
+        )
+
+    def swerve(self, vx: float, vy: float, wz: float, steer_q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Steer angles (rad) and wheel speeds (rad/s) that realise the body twist (vx, vy, ωz).
+
+        Each wheel's ground velocity is v + ω × p_i; its steer angle is that direction (or the
+        opposite one with the wheel reversed); below a small speed the steer angle is held. The wheel
+        speed is scaled by cos(steer error) so a wheel does not drive while still turning.
+        """
+        vel = np.stack([vx - wz * self.leg_xy[:, 1], vy + wz * self.leg_xy[:, 0]], axis=1)
+        speed = np.linalg.norm(vel, axis=1)
+        heading = np.where(speed > self.cfg.steer_hold_speed_mps, np.arctan2(vel[:, 1], vel[:, 0]), self._steer_hold)
+        # each wheel can point along its velocity or against it (driving backwards): take the
+        # candidate nearest the current steer angle, so a ±90° command never flip-flops
+        cand = heading[:, None] + np.array([0.0, -np.pi, np.pi])[None, :]
+        cost = np.abs(cand - steer_q[:, None]) + 10.0 * (np.abs(cand) > self.fig.legs.steer_range_rad[1])
+        pick = np.argmin(cost, axis=1)
+        target = cand[np.arange(4), pick]
+        sign = np.where(pick == 0, 1.0, -1.0)
+        self._steer_hold = heading
+        alignment = np.clip(np.cos(target - steer_q), 0.0, 1.0)
+        return target, sign * speed * alignment / self.fig.legs.wheel_radius_m
+
+    def solve_arm_ik(self, arm_q_start: np.ndarray, pos_b: np.ndarray, quat_wxyz_b: np.ndarray) -> np.ndarray:
+        """Damped least-squares IK for E in B (base at identity), warm-started."""
+        mdl, data, cfg = self.pr.model, self.pr.data, self.cfg
+        q = self._ik_q
+        q[self._q_arm] = arm_q_start
+        target = pin.SE3(pin.Quaternion(*quat_wxyz_b).toRotationMatrix(), np.asarray(pos_b, float))
+        fid = self.pr.ee_frame_id
+        lo, hi = mdl.lowerPositionLimit[self._q_arm], mdl.upperPositionLimit[self._q_arm]
+        for _ in range(cfg.ik_iterations):
+            pin.framesForwardKinematics(mdl, data, q)
+            err = pin.log6(data.oMf[fid].actInv(target)).vector
+            jac = pin.computeFrameJacobian(mdl, data, q, fid, pin.LOCAL)[:, self._v_arm]
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + cfg.ik_damping**2 * np.eye(6), err)
+            q[self._q_arm] = np.clip(q[self._q_arm] + dq, lo, hi)
+        return q[self._q_arm].copy()
+
+    def ee_force_to_torque(self, arm_q: np.ndarray, force_b_n: np.ndarray) -> np.ndarray:
+        """Arm torques Jᵀf that make E push with `force_b_n` (in B) on the environment."""
+        if not np.any(force_b_n):
+            return np.zeros(6)
+        q = self._ik_q
+        q[self._q_arm] = arm_q
+        pin.computeJointJacobians(self.pr.model, self.pr.data, q)
+        pin.updateFramePlacements(self.pr.model, self.pr.data)
+        jac = pin.getFrameJacobian(self.pr.model, self.pr.data, self.pr.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return jac[:3, self._v_arm].T @ np.asarray(force_b_n, float)
+
+    def ee_pose_body(self, arm_q: np.ndarray) -> pin.SE3:
+        q = self._ik_q
+        q[self._q_arm] = arm_q
+        pin.framesForwardKinematics(self.pr.model, self.pr.data, q)
+        return self.pr.data.oMf[self.pr.ee_frame_id].copy()

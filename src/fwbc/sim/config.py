@@ -1,0 +1,109 @@
+"""Every simulation parameter in one frozen config; defaults are documented in docs/sim.md.
+
+Units are in the names. Tuples hold one value per arm joint (j1..j6); leg values are shared by
+the twelve leg joints.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+
+from fwbc.robot.description import RobotFigures
+from fwbc.robot.mjcf import JointPassive, ServoGains
+
+
+@dataclass(frozen=True)
+class MotorEffects:
+    """What a real joint module does that an ideal torque source does not."""
+
+    # cogging / torque ripple: tau_ripple = A sin(n q + phi), joint side, not seen by the current sensor
+    arm_ripple_amp_nm: tuple[float, ...] = (0.08, 0.10, 0.06, 0.02, 0.02, 0.012)
+    leg_ripple_amp_nm: float = 0.2
+    ripple_cycles_per_rad: float = 6.0  # ≈ 38 ripple cycles per joint revolution
+    # command dead zone: |command| below this produces no torque, above it is shifted by it
+    arm_deadzone_nm: tuple[float, ...] = (0.05, 0.05, 0.04, 0.01, 0.01, 0.008)
+    leg_deadzone_nm: float = 0.1
+    # current-sensor model: tau_meas = (1 + gain_err) * tau_motor + offset + noise
+    tau_noise_frac: float = 0.02  # noise s.d. as a fraction of |tau_motor|
+    tau_noise_floor_nm: float = 0.02  # noise s.d. floor
+    arm_tau_offset_sd_nm: float = 0.08  # per-episode constant offset, s.d.
+    leg_tau_offset_sd_nm: float = 0.3
+    tau_gain_err_max: float = 0.03  # per-episode uniform in ±this
+
+
+@dataclass(frozen=True)
+class SensorEffects:
+    encoder_counts_per_rev: int = 65536  # 16-bit joint-side encoders
+    joint_vel_noise_sd_rps: float = 0.01
+    gyro_noise_sd_rps: float = 0.004
+    gyro_bias_walk_rps_per_sqrt_s: float = 0.0005
+    acc_noise_sd_mps2: float = 0.05
+    acc_bias_walk_mps2_per_sqrt_s: float = 0.004
+    quat_noise_sd_rad: float = 0.002  # orientation-filter noise on the IMU quaternion
+    latency_ticks: int = 0  # proprioception delay, in 200 Hz ticks
+
+
+@dataclass(frozen=True)
+class Randomisation:
+    """Per-episode multiplicative ranges (uniform), drawn from the episode seed."""
+
+    enabled: bool = True
+    damping_scale: tuple[float, float] = (0.7, 1.3)
+    frictionloss_scale: tuple[float, float] = (0.7, 1.3)
+    armature_scale: tuple[float, float] = (0.8, 1.2)
+    ripple_scale: tuple[float, float] = (0.5, 1.5)
+    arm_link_mass_scale: tuple[float, float] = (0.95, 1.05)
+    base_mass_scale: tuple[float, float] = (0.97, 1.03)
+    ground_friction: tuple[float, float] = (0.8, 1.2)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    figures: RobotFigures = field(default_factory=RobotFigures)
+    passive: JointPassive = field(default_factory=JointPassive)
+    gains: ServoGains = field(default_factory=ServoGains)
+    motor: MotorEffects = field(default_factory=MotorEffects)
+    sensors: SensorEffects = field(default_factory=SensorEffects)
+    randomisation: Randomisation = field(default_factory=Randomisation)
+    control_hz: int = 200
+    physics_dt_s: float = 0.001
+
+    @property
+    def substeps(self) -> int:
+        return round(1.0 / (self.control_hz * self.physics_dt_s))
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=2)
+
+    def replace(self, **kw) -> SimConfig:
+        return dataclasses.replace(self, **kw)
+
+    @classmethod
+    def ideal(cls) -> SimConfig:
+        """No motor imperfections, no sensor noise, no randomisation (for physics checks)."""
+        z6 = (0.0,) * 6
+        return cls(
+            motor=MotorEffects(
+                arm_ripple_amp_nm=z6,
+                leg_ripple_amp_nm=0.0,
+                arm_deadzone_nm=z6,
+                leg_deadzone_nm=0.0,
+                tau_noise_frac=0.0,
+                tau_noise_floor_nm=0.0,
+                arm_tau_offset_sd_nm=0.0,
+                leg_tau_offset_sd_nm=0.0,
+                tau_gain_err_max=0.0,
+            ),
+            sensors=SensorEffects(
+                encoder_counts_per_rev=0,
+                joint_vel_noise_sd_rps=0.0,
+                gyro_noise_sd_rps=0.0,
+                gyro_bias_walk_rps_per_sqrt_s=0.0,
+                acc_noise_sd_mps2=0.0,
+                acc_bias_walk_mps2_per_sqrt_s=0.0,
+                quat_noise_sd_rad=0.0,
+            ),
+            randomisation=Randomisation(enabled=False),
+        )

@@ -1,0 +1,280 @@
+"""The MuJoCo reference embodiment behind the `Robot` interface.
+
+Physics runs at 1 kHz; the 200 Hz tick is `write` + `step` (5 physics steps). The joint drivers'
+PD runs inside MuJoCo at every physics step (position/velocity actuators), the feed-forward
+actuator carries the torque command plus the motor effects that are evaluated once per tick:
+position-dependent ripple and the command dead zone (zero-order hold over the 5 ms, as a driver's
+command interface would). Viscous damping, Coulomb friction (`frictionloss`) and rotor inertia
+(`armature`) are MuJoCo's own joint dynamics; saturation is the joints' `actuatorfrcrange`.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import mujoco
+import numpy as np
+
+from fwbc.robot.description import (
+    ARM_JOINT_NAMES,
+    EE_SITE,
+    LEG_JOINT_NAMES,
+    LEG_NAMES,
+    STEER_JOINT_NAMES,
+    WHEEL_JOINT_NAMES,
+)
+from fwbc.robot.interface import JointCommand, ProprioSample
+from fwbc.robot.kinematics import leg_ik_sagittal
+from fwbc.robot.mjcf import build_mjcf
+from fwbc.sim.config import SimConfig
+from fwbc.sim.ground_truth import GroundTruth, GroundTruthProbe, ee_wrench_to_xfrc
+
+ARM_BODY_NAMES = [f"arm_link{i}" for i in range(1, 7)] + ["finger_left", "finger_right"]
+HOME_ARM_Q_RAD = np.array([0.0, -1.1, 2.0, 0.0, -0.9, 0.0])
+
+
+def _small_rotation_quat(rng: np.random.Generator, sd_rad: float) -> np.ndarray:
+    if sd_rad <= 0:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    rv = rng.normal(0.0, sd_rad, 3)
+    q = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(q, rv / max(np.linalg.norm(rv), 1e-12), float(np.linalg.norm(rv)))
+    return q
+
+
+class SimRobot:
+    """MuJoCo sim of the M20-class robot with arm. Implements `fwbc.robot.interface.Robot`."""
+
+    def __init__(self, config: SimConfig | None = None, world_xml: str = ""):
+        self.cfg = config or SimConfig()
+        self.control_hz = self.cfg.control_hz
+        self.xml = build_mjcf(self.cfg.figures, self.cfg.passive, self.cfg.gains, world_xml)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.model.opt.timestep = self.cfg.physics_dt_s
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        jq = lambda names: np.array([m.joint(n).qposadr[0] for n in names])  # noqa: E731
+        jd = lambda names: np.array([m.joint(n).dofadr[0] for n in names])  # noqa: E731
+        act = lambda names: np.array([m.actuator(n).id for n in names])  # noqa: E731
+        self.arm_qadr, self.arm_dadr = jq(ARM_JOINT_NAMES), jd(ARM_JOINT_NAMES)
+        self.leg_qadr, self.leg_dadr = jq(LEG_JOINT_NAMES), jd(LEG_JOINT_NAMES)
+        self.wheel_dadr = jd(WHEEL_JOINT_NAMES)
+        self.steer_qadr = jq(STEER_JOINT_NAMES)
+        self.act_pd_steer = act([f"pd_{n}" for n in STEER_JOINT_NAMES])
+        self.grip_qadr = m.joint("gripper_left").qposadr[0]
+        self.grip_r_qadr = m.joint("gripper_right").qposadr[0]
+        self.base_qadr = m.joint("base_free").qposadr[0]
+        self.act_pd_arm = act([f"pd_{n}" for n in ARM_JOINT_NAMES])
+        self.act_pd_leg = act([f"pd_{n}" for n in LEG_JOINT_NAMES])
+        self.act_vel_wheel = act([f"vel_{n}" for n in WHEEL_JOINT_NAMES])
+        self.act_ff_arm = act([f"ff_{n}" for n in ARM_JOINT_NAMES])
+        self.act_ff_leg = act([f"ff_{n}" for n in LEG_JOINT_NAMES])
+        self.act_gripper = m.actuator("pd_gripper").id
+        self.arm_kp = np.array(self.cfg.gains.arm_kp_nm_per_rad)
+        self.arm_kd = np.array(self.cfg.gains.arm_kd_nms_per_rad)
+        self.leg_kp, self.leg_kd = self.cfg.gains.leg_kp_nm_per_rad, self.cfg.gains.leg_kd_nms_per_rad
+        sens = lambda n: slice(
+            m.sensor_adr[m.sensor(n).id], m.sensor_adr[m.sensor(n).id] + m.sensor_dim[m.sensor(n).id]
+        )  # noqa: E731
+        self.s_quat, self.s_gyro, self.s_acc = sens("imu_quat"), sens("imu_gyro"), sens("imu_acc")
+        self.ee_site = m.site(EE_SITE).id
+        self.hand_body = m.body("arm_link6").id
+        self.probe = GroundTruthProbe(m, ARM_BODY_NAMES, self.arm_dadr, EE_SITE, "base", "base_free")
+        self._all_dofs = np.concatenate([self.arm_dadr, self.leg_dadr, self.wheel_dadr])
+        self._arm_body_ids = np.array([m.body(n).id for n in ARM_BODY_NAMES])
+        self._base_body = m.body("base").id
+        self._floor_geom = m.geom("floor").id if "floor" in [m.geom(i).name for i in range(m.ngeom)] else -1
+        self._nominal = {
+            "dof_damping": m.dof_damping.copy(),
+            "dof_frictionloss": m.dof_frictionloss.copy(),
+            "dof_armature": m.dof_armature.copy(),
+            "body_mass": m.body_mass.copy(),
+            "body_inertia": m.body_inertia.copy(),
+            "geom_friction": m.geom_friction.copy(),
+        }
+        self.push_world_n = np.zeros(3)
+        self.t_s = 0.0
+        self.reset(seed=0)
+
+    # ---- episode ----------------------------------------------------------------------------
+    def reset(
+        self,
+        seed: int | None = None,
+        arm_q: np.ndarray | None = None,
+        base_xy_yaw: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> ProprioSample:
+        m, d, cfg = self.model, self.data, self.cfg
+        self.rng = np.random.default_rng(seed)
+        for k, v in self._nominal.items():
+            getattr(m, k)[:] = v
+        self._randomise()
+        mc = cfg.motor
+        rs = cfg.randomisation
+        rscale = self.rng.uniform(*rs.ripple_scale, 6 + 12) if rs.enabled else np.ones(18)
+        self.ripple_amp = np.concatenate([np.array(mc.arm_ripple_amp_nm), np.full(12, mc.leg_ripple_amp_nm)]) * rscale
+        self.ripple_phase = self.rng.uniform(0, 2 * np.pi, 18)
+        self.deadzone = np.concatenate([np.array(mc.arm_deadzone_nm), np.full(12, mc.leg_deadzone_nm)])
+        self.tau_offset = np.concatenate(
+            [self.rng.normal(0, mc.arm_tau_offset_sd_nm, 6), self.rng.normal(0, mc.leg_tau_offset_sd_nm, 12)]
+        )
+        self.tau_gain = 1.0 + self.rng.uniform(-mc.tau_gain_err_max, mc.tau_gain_err_max, 18)
+        self.gyro_bias = np.zeros(3)
+        self.acc_bias = np.zeros(3)
+
+        mujoco.mj_resetData(m, d)
+        x, y, yaw = base_xy_yaw
+        d.qpos[self.base_qadr : self.base_qadr + 3] = [x, y, cfg.figures.nominal_base_height_m + 0.002]
+        d.qpos[self.base_qadr + 3 : self.base_qadr + 7] = [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]
+        self.stance_leg_q = self.stance_leg_q_rad()
+        d.qpos[self.leg_qadr] = self.stance_leg_q
+        self.arm_q0 = HOME_ARM_Q_RAD.copy() if arm_q is None else np.asarray(arm_q, float)
+        d.qpos[self.arm_qadr] = self.arm_q0
+        d.qpos[self.grip_qadr] = d.qpos[self.grip_r_qadr] = cfg.figures.arm.finger_stroke_m
+        self.push_world_n = np.zeros(3)
+        mujoco.mj_forward(m, d)
+        self.t_s = 0.0
+        self._delay: deque[ProprioSample] = deque(maxlen=cfg.sensors.latency_ticks + 1)
+        self._tau_cmd = np.zeros(18)
+        self._ripple_now = np.zeros(18)
+        self.write(self.hold_command())
+        return self._observe()
+
+    def stance_leg_q_rad(self, extension_m: float | None = None) -> np.ndarray:
+        fig = self.cfg.figures
+        ext = fig.nominal_leg_extension_m if extension_m is None else extension_m
+        q = np.zeros(12)
+        for i, _leg in enumerate(LEG_NAMES):
+            hip, knee = leg_ik_sagittal(0.0, -ext, fig.legs.thigh_m, fig.legs.shank_m)
+            q[3 * i : 3 * i + 3] = [0.0, hip, knee]
+        return q
+
+    def hold_command(self) -> JointCommand:
+        return JointCommand(
+            arm_q_des=self.arm_q0.copy(),
+            arm_dq_des=np.zeros(6),
+            arm_tau_ff=np.zeros(6),
+            leg_q_des=self.stance_leg_q.copy(),
+            leg_tau_ff=np.zeros(12),
+            steer_q_des=np.zeros(4),
+            wheel_dq_des=np.zeros(4),
+            gripper_q_des=self.cfg.figures.arm.finger_stroke_m,
+        )
+
+    def _randomise(self) -> None:
+        rs, m, rng = self.cfg.randomisation, self.model, self.rng
+        if not rs.enabled:
+            return
+        n = len(self._all_dofs)
+        m.dof_damping[self._all_dofs] *= rng.uniform(*rs.damping_scale, n)
+        m.dof_frictionloss[self._all_dofs] *= rng.uniform(*rs.frictionloss_scale, n)
+        m.dof_armature[self._all_dofs] *= rng.uniform(*rs.armature_scale, n)
+        s = rng.uniform(*rs.arm_link_mass_scale, len(self._arm_body_ids))
+        m.body_mass[self._arm_body_ids] *= s
+        m.body_inertia[self._arm_body_ids] *= s[:, None]
+        sb = rng.uniform(*rs.base_mass_scale)
+        m.body_mass[self._base_body] *= sb
+        m.body_inertia[self._base_body] *= sb
+        if self._floor_geom >= 0:
+            m.geom_friction[self._floor_geom, 0] *= rng.uniform(*rs.ground_friction)
+
+    # ---- 200 Hz tick --------------------------------------------------------------------------
+    def write(self, cmd: JointCommand) -> None:
+        """Hand the drivers their set-points; motor effects for this tick are evaluated here."""
+        d = self.data
+        q = np.concatenate([d.qpos[self.arm_qadr], d.qpos[self.leg_qadr]])
+        dq = np.concatenate([d.qvel[self.arm_dadr], d.qvel[self.leg_dadr]])
+        q_des = np.concatenate([cmd.arm_q_des, cmd.leg_q_des])
+        ff_cmd = np.concatenate([cmd.arm_tau_ff + self.arm_kd * cmd.arm_dq_des, cmd.leg_tau_ff])
+        kp = np.concatenate([self.arm_kp, np.full(12, self.leg_kp)])
+        kd = np.concatenate([self.arm_kd, np.full(12, self.leg_kd)])
+        if not (
+            np.all(np.isfinite(q_des))
+            and np.all(np.isfinite(ff_cmd))
+            and np.all(np.isfinite(cmd.wheel_dq_des))
+            and np.all(np.isfinite(cmd.steer_q_des))
+            and np.isfinite(cmd.gripper_q_des)
+        ):
+            raise ValueError("JointCommand contains non-finite values")
+        # the torque the driver is asked for at this tick (what a controller log would show)
+        tau_cmd = kp * (q_des - q) - kd * dq + ff_cmd
+        # dead zone: commands inside ±dz produce nothing, outside are shifted by dz
+        dz_corr = -np.clip(tau_cmd, -self.deadzone, self.deadzone)
+        self._ripple_now = self.ripple_amp * np.sin(self.cfg.motor.ripple_cycles_per_rad * q + self.ripple_phase)
+        self._tau_cmd = tau_cmd
+        d.ctrl[self.act_pd_arm] = cmd.arm_q_des
+        d.ctrl[self.act_pd_leg] = cmd.leg_q_des
+        d.ctrl[self.act_pd_steer] = cmd.steer_q_des
+        d.ctrl[self.act_vel_wheel] = cmd.wheel_dq_des
+        ff = ff_cmd + dz_corr + self._ripple_now
+        d.ctrl[self.act_ff_arm] = ff[:6]
+        d.ctrl[self.act_ff_leg] = ff[6:]
+        d.ctrl[self.act_gripper] = cmd.gripper_q_des
+
+    def step(self) -> ProprioSample:
+        d = self.data
+        if np.any(self.push_world_n):
+            self._apply_push()  # the COM→E lever moves with the arm
+        mujoco.mj_step(self.model, d, nstep=self.cfg.substeps)
+        self.t_s += 1.0 / self.control_hz
+        return self._observe()
+
+    def set_ee_push(self, force_world_n) -> None:
+        """A scripted external force at E (world frame, N), held until changed; zero clears it."""
+        f = np.asarray(force_world_n, dtype=float)
+        if f.shape != (3,) or not np.all(np.isfinite(f)):
+            raise ValueError(f"push force must be 3 finite numbers (N), got {force_world_n!r}")
+        self.push_world_n = f
+        self._apply_push()
+
+    def _apply_push(self) -> None:
+        d = self.data
+        d.xfrc_applied[self.hand_body] = ee_wrench_to_xfrc(
+            d, self.hand_body, self.ee_site, np.concatenate([self.push_world_n, np.zeros(3)])
+        )
+
+    # ---- sensing ------------------------------------------------------------------------------
+    def _observe(self) -> ProprioSample:
+        s = self._measure()
+        self._delay.append(s)
+        return self._delay[0]
+
+    def _measure(self) -> ProprioSample:
+        d, sc, rng = self.data, self.cfg.sensors, self.rng
+        mc = self.cfg.motor
+        dt = 1.0 / self.control_hz
+
+        def enc(q):
+            if sc.encoder_counts_per_rev <= 0:
+                return q.copy()
+            lsb = 2 * np.pi / sc.encoder_counts_per_rev
+            return np.round(q / lsb) * lsb
+
+        tau_motor = np.concatenate([d.qfrc_actuator[self.arm_dadr], d.qfrc_actuator[self.leg_dadr]])
+        tau_current = tau_motor - self._ripple_now  # ripple is cogging: torque without current
+        noise_sd = mc.tau_noise_frac * np.abs(tau_current) + mc.tau_noise_floor_nm
+        tau_meas = self.tau_gain * tau_current + self.tau_offset + rng.normal(0, 1, 18) * noise_sd
+        self.gyro_bias += rng.normal(0, sc.gyro_bias_walk_rps_per_sqrt_s * np.sqrt(dt), 3)
+        self.acc_bias += rng.normal(0, sc.acc_bias_walk_mps2_per_sqrt_s * np.sqrt(dt), 3)
+        quat = np.zeros(4)
+        mujoco.mju_mulQuat(quat, d.sensordata[self.s_quat], _small_rotation_quat(rng, sc.quat_noise_sd_rad))
+        vn = sc.joint_vel_noise_sd_rps
+        return ProprioSample(
+            t_s=self.t_s,
+            arm_q=enc(d.qpos[self.arm_qadr]),
+            arm_dq=d.qvel[self.arm_dadr] + rng.normal(0, vn, 6),
+            arm_tau_meas=tau_meas[:6],
+            arm_tau_cmd=self._tau_cmd[:6].copy(),
+            gripper_q=float(d.qpos[self.grip_qadr]),
+            leg_q=enc(d.qpos[self.leg_qadr]),
+            leg_dq=d.qvel[self.leg_dadr] + rng.normal(0, vn, 12),
+            leg_tau_meas=tau_meas[6:],
+            steer_q=enc(d.qpos[self.steer_qadr]),
+            wheel_dq=d.qvel[self.wheel_dadr] + rng.normal(0, vn, 4),
+            imu_quat_wxyz=quat,
+            imu_gyro=d.sensordata[self.s_gyro] + self.gyro_bias + rng.normal(0, sc.gyro_noise_sd_rps, 3),
+            imu_acc=d.sensordata[self.s_acc] + self.acc_bias + rng.normal(0, sc.acc_noise_sd_mps2, 3),
+        )
+
+    def ground_truth(self) -> GroundTruth:
+        """Sim-only: the true external load on the arm and the true base state."""
+        return self.probe.read(self.data)

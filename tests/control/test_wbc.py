@@ -1,0 +1,88 @@
+"""The WBC keeps the robot up, tracks base commands, and is compliant under a sustained push."""
+
+import numpy as np
+import pytest
+
+from fwbc.control.wbc import WBC, WBCCommand, roll_pitch_from_quat_wxyz
+from fwbc.sim.robot_sim import HOME_ARM_Q_RAD, SimRobot
+
+
+def simulate(seconds, command_at, seed=0, push_at=None):
+    sim, wbc = SimRobot(), WBC()
+    s = sim.reset(seed=seed)
+    gts = []
+    for k in range(int(seconds * 200)):
+        t = k / 200
+        if push_at is not None:
+            sim.set_ee_push(push_at(t))
+        sim.write(wbc.step(s, command_at(t)))
+        s = sim.step()
+        gts.append(sim.ground_truth())
+    pos = np.array([g.base_pos_m for g in gts])
+    quat = np.array([g.base_quat_wxyz for g in gts])
+    vel = np.array([g.base_vel for g in gts])
+    return pos, quat, vel
+
+
+def hold(u=(0.0, 0.0, 0.0)):
+    return lambda t: WBCCommand(base_vel_cmd=np.array(u, float), arm_q_target=HOME_ARM_Q_RAD)
+
+
+def test_stands_still_for_10_s():
+    pos, quat, _ = simulate(10.0, hold())
+    z = pos[:, 2]
+    assert abs(z[-1] - z[200]) < 0.01  # height drift after the first second
+    assert z.min() > 0.4
+    assert np.linalg.norm(pos[-1, :2] - pos[0, :2]) < 0.05
+    tilt = [max(map(abs, roll_pitch_from_quat_wxyz(q))) for q in quat]
+    assert max(tilt) < np.radians(3)
+
+
+def test_tracks_vx():
+    pos, quat, vel = simulate(4.0, hold((0.5, 0, 0)))
+    v_fwd = vel[200:, 0]  # after 1 s of acceleration; heading stays ~0
+    assert np.mean(v_fwd) == pytest.approx(0.5, rel=0.10)
+
+
+def test_tracks_yaw_rate():
+    _, _, vel = simulate(4.0, hold((0, 0, 0.5)))
+    assert np.mean(vel[200:, 5]) == pytest.approx(0.5, rel=0.20)
+
+
+def test_tracks_vy_with_the_steering_joints():
+    _, _, vel = simulate(4.0, hold((0, 0.3, 0)))
+    assert np.mean(vel[300:, 1]) == pytest.approx(0.3, rel=0.2)
+
+
+def test_50_n_push_drifts_and_tilts_without_falling(capsys):
+    pos, quat, _ = simulate(4.0, hold(), push_at=lambda t: [50.0 if 1.0 <= t < 3.0 else 0.0, 0, 0])
+    drift = np.linalg.norm(pos[599, :2] - pos[199, :2])
+    pitch = np.array([roll_pitch_from_quat_wxyz(q)[1] for q in quat])
+    tilt = np.max(np.abs(pitch[200:600] - pitch[199]))
+    with capsys.disabled():
+        print(f"\n50 N push for 2 s: base drift {100 * drift:.1f} cm, pitch change {np.degrees(tilt):.2f} deg")
+    assert drift > 0.01
+    assert tilt > np.radians(0.2)
+    assert pos[:, 2].min() > 0.4  # did not fall
+
+
+def test_nan_command_is_rejected():
+    sim, wbc = SimRobot(), WBC()
+    s = sim.reset(seed=0)
+    with pytest.raises(ValueError, match="base_vel_cmd"):
+        wbc.step(s, WBCCommand(base_vel_cmd=np.array([np.nan, 0, 0])))
+
+
+def test_base_command_is_clipped_to_limits():
+    wbc = WBC()
+    assert np.allclose(wbc.clip_base_command([5.0, -5.0, 9.0]), wbc.base_limits * [1, -1, 1])
+
+
+def test_ik_reaches_a_pose():
+    wbc = WBC()
+    target = wbc.ee_pose_body(HOME_ARM_Q_RAD + 0.2)
+    q = HOME_ARM_Q_RAD.copy()
+    quat = np.roll(__import__("pinocchio").Quaternion(target.rotation).coeffs(), 1)  # xyzw -> wxyz
+    for _ in range(10):
+        q = wbc.solve_arm_ik(q, target.translation, quat)
+    assert np.linalg.norm(wbc.ee_pose_body(q).translation - target.translation) < 1e-3
