@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -62,21 +63,33 @@ class WBCCommand:
     body_height_m: float | None = None
 
     def validate(self) -> None:
-        for name in ("base_vel_cmd", "arm_q_target", "arm_tau_ff"):
+        # one sum is finite iff every element is (NaN and ±inf propagate); name the field on failure
+        parts = [self.base_vel_cmd, self.arm_tau_ff, [self.gripper_q_target]]
+        if self.arm_q_target is not None:
+            parts.append(self.arm_q_target)
+        if self.ee_target_body is not None:
+            parts.extend(self.ee_target_body)
+        if math.isfinite(sum(_sq(p) for p in parts)):
+            return
+        for name in ("base_vel_cmd", "arm_q_target", "arm_tau_ff", "gripper_q_target", "ee_target_body"):
             v = getattr(self, name)
-            if v is not None and not np.all(np.isfinite(np.asarray(v, float))):
+            items = v if name == "ee_target_body" else [v]
+            if v is not None and not all(np.all(np.isfinite(np.asarray(x, float))) for x in items):
                 raise ValueError(f"WBCCommand.{name} is not finite: {v}")
-        if not np.isfinite(self.gripper_q_target):
-            raise ValueError("WBCCommand.gripper_q_target is not finite")
-        if self.ee_target_body is not None and not all(np.all(np.isfinite(x)) for x in self.ee_target_body):
-            raise ValueError("WBCCommand.ee_target_body is not finite")
+        # all finite, only the sum overflowed: huge values are clipped downstream
 
 
-def roll_pitch_from_quat_wxyz(q: np.ndarray) -> tuple[float, float]:
-    w, x, y, z = q
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    return float(roll), float(pitch)
+def _sq(v) -> float:
+    """Σ v² — finite iff every element is finite (NaN/inf propagate); a cheap 200 Hz check."""
+    a = np.asarray(v, dtype=float).ravel()
+    return float(a @ a)
+
+
+def roll_pitch_from_quat_wxyz(q) -> tuple[float, float]:
+    w, x, y, z = (float(v) for v in q)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(min(max(2 * (w * y - z * x), -1.0), 1.0))
+    return roll, pitch
 
 
 class WBC:
@@ -98,14 +111,17 @@ class WBC:
         self.half_track_m = lg.hip_y_m + lg.abad_offset_y_m + lg.wheel_offset_y_m
         self.leg_xy = np.array([[s[0] * lg.hip_x_m, s[1] * self.half_track_m] for s in map(leg_signs, LEG_NAMES)])
         self._ik_q = pin.neutral(mdl)
-        self._weight_n = pin.computeTotalMass(mdl) * GRAVITY_MPS2  # base at identity: E placement relative to B
+        self._weight_n = pin.computeTotalMass(mdl) * GRAVITY_MPS2
+        self._leg_xy_list = self.leg_xy.tolist()
+        self._base_limits_list = self.base_limits.tolist()
+        self._jac_buf = np.zeros((4, mdl.nv))  # base at identity: E placement relative to B
         self.reset()
 
     def reset(self) -> None:
         self._yaw_int = 0.0
         self.last_exec = np.zeros(3)
         self._arm_q_target = None
-        self._steer_hold = np.zeros(4)
+        self._steer_hold = [0.0] * 4
 
     def clip_base_command(self, u: np.ndarray) -> np.ndarray:
         lim = np.array([self.cfg.vx_limit_mps, self.cfg.vy_limit_mps, self.cfg.wz_limit_rps])
@@ -131,39 +147,38 @@ class WBC:
         pin.computeJointJacobians(mdl, data, q)
         com = pin.centerOfMass(mdl, data, q, False)
 
-        # ---- legs: posture servo
+        # ---- legs: posture servo (scalar math: this is the 200 Hz hot path)
         roll, pitch = roll_pitch_from_quat_wxyz(s.imu_quat_wxyz)
-        u_pitch = cfg.attitude_kp * pitch + cfg.attitude_kd_s * s.imu_gyro[1]
-        u_roll = cfg.attitude_kp * roll + cfg.attitude_kd_s * s.imu_gyro[0]
+        gx, gy, gz = s.imu_gyro.tolist()
+        u_pitch = cfg.attitude_kp * pitch + cfg.attitude_kd_s * gy
+        u_roll = cfg.attitude_kp * roll + cfg.attitude_kd_s * gx
         base_ext = (cmd.body_height_m or fig.nominal_base_height_m) - lg.wheel_radius_m
-        leg_q_des = np.zeros(12)
+        leg_q_des = [0.0] * 12
         lim = cfg.max_extension_change_m
-        for i in range(4):
-            x_i, y_i = self.leg_xy[i]
+        for i, (x_i, y_i) in enumerate(self._leg_xy_list):
             dext = min(max(x_i * u_pitch - y_i * u_roll, -lim), lim)
             hip, knee = leg_ik_sagittal(0.0, -(base_ext + dext), lg.thigh_m, lg.shank_m)
-            leg_q_des[3 * i + 1] = hip
-            leg_q_des[3 * i + 2] = knee
+            leg_q_des[3 * i + 1], leg_q_des[3 * i + 2] = hip, knee
         # support forces split front/rear by the COM position in B (COM in world minus base, rotated)
         rot = pin.Quaternion(*s.imu_quat_wxyz).toRotationMatrix()
-        com_b = rot.T @ (com - q[0:3])
-        x_f, x_r = lg.hip_x_m, -lg.hip_x_m
-        frac_front = min(max((com_b[0] - x_r) / (x_f - x_r), 0.1), 0.9)
-        weight = self._weight_n
-        tau_leg_ff = g[self._v_leg].copy()
+        com_x_b = float(rot[:, 0] @ com)  # base at the origin in this model
+        frac_front = min(max((com_x_b + lg.hip_x_m) / (2 * lg.hip_x_m), 0.1), 0.9)
+        tau_leg_ff = g[self._v_leg]
+        support = self._jac_buf
         for i, jid in enumerate(self.pr.wheel_joint_ids):
-            lam = weight * (frac_front if i < 2 else 1 - frac_front) / 2
-            jac = pin.getJointJacobian(mdl, data, jid, pin.LOCAL_WORLD_ALIGNED)
-            tau_leg_ff -= jac[2, self._v_leg] * lam
+            lam = self._weight_n * (frac_front if i < 2 else 1 - frac_front) / 2
+            support[i] = pin.getJointJacobian(mdl, data, jid, pin.LOCAL_WORLD_ALIGNED)[2] * lam
+        tau_leg_ff = tau_leg_ff - support.sum(axis=0)[self._v_leg]
 
         # ---- wheels: swerve (steer + drive) with yaw-rate PI on the gyro
-        u = self.clip_base_command(cmd.base_vel_cmd)
-        self.last_exec = u
-        err = float(u[2] - s.imu_gyro[2])
+        lim3 = self._base_limits_list
+        ux, uy, uz = (min(max(float(v), -m), m) for v, m in zip(cmd.base_vel_cmd, lim3, strict=True))
+        self.last_exec = np.array([ux, uy, uz])
+        err = uz - gz
         ilim = cfg.yaw_integral_limit_rps
         self._yaw_int = min(max(self._yaw_int + cfg.yaw_rate_ki_per_s * err * dt, -ilim), ilim)
-        wz = u[2] + cfg.yaw_rate_kp * err + self._yaw_int
-        steer_q_des, wheel = self.swerve(u[0], u[1], wz, s.steer_q)
+        wz = uz + cfg.yaw_rate_kp * err + self._yaw_int
+        steer_q_des, wheel = self.swerve(ux, uy, wz, s.steer_q)
         # ---- arm: joint servo + gravity feed-forward
         if cmd.ee_target_body is not None:
             start = self._arm_q_target if self._arm_q_target is not None else s.arm_q
@@ -178,11 +193,11 @@ class WBC:
             arm_q_des=arm_q_des,
             arm_dq_des=np.zeros(6),
             arm_tau_ff=tau_arm_ff,
-            leg_q_des=leg_q_des,
+            leg_q_des=np.array(leg_q_des),
             leg_tau_ff=tau_leg_ff,
             steer_q_des=steer_q_des,
             wheel_dq_des=wheel,
-            gripper_q_des=float(np.clip(cmd.gripper_q_target, 0.0, fig.arm.finger_stroke_m)),
+            gripper_q_des=min(max(float(cmd.gripper_q_target), 0.0), fig.arm.finger_stroke_m),
         )
 
     def swerve(self, vx: float, vy: float, wz: float, steer_q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -192,19 +207,23 @@ class WBC:
         opposite one with the wheel reversed); below a small speed the steer angle is held. The wheel
         speed is scaled by cos(steer error) so a wheel does not drive while still turning.
         """
-        vel = np.stack([vx - wz * self.leg_xy[:, 1], vy + wz * self.leg_xy[:, 0]], axis=1)
-        speed = np.linalg.norm(vel, axis=1)
-        heading = np.where(speed > self.cfg.steer_hold_speed_mps, np.arctan2(vel[:, 1], vel[:, 0]), self._steer_hold)
-        # each wheel can point along its velocity or against it (driving backwards): take the
-        # candidate nearest the current steer angle, so a ±90° command never flip-flops
-        cand = heading[:, None] + np.array([0.0, -np.pi, np.pi])[None, :]
-        cost = np.abs(cand - steer_q[:, None]) + 10.0 * (np.abs(cand) > self.fig.legs.steer_range_rad[1])
-        pick = np.argmin(cost, axis=1)
-        target = cand[np.arange(4), pick]
-        sign = np.where(pick == 0, 1.0, -1.0)
-        self._steer_hold = heading
-        alignment = np.clip(np.cos(target - steer_q), 0.0, 1.0)
-        return target, sign * speed * alignment / self.fig.legs.wheel_radius_m
+        r = self.fig.legs.wheel_radius_m
+        smax = self.fig.legs.steer_range_rad[1]
+        targets, speeds = [0.0] * 4, [0.0] * 4
+        for i, ((x_i, y_i), q_i) in enumerate(zip(self._leg_xy_list, steer_q.tolist(), strict=True)):
+            vxi, vyi = vx - wz * y_i, vy + wz * x_i
+            speed = math.hypot(vxi, vyi)
+            heading = math.atan2(vyi, vxi) if speed > self.cfg.steer_hold_speed_mps else self._steer_hold[i]
+            self._steer_hold[i] = heading
+            # the wheel can point along its velocity or against it (driving backwards): take the
+            # candidate nearest the current steer angle, so a ±90° command never flip-flops
+            best, sign = heading, 1.0
+            for cand, sg in ((heading - math.pi, -1.0), (heading + math.pi, -1.0)):
+                if abs(cand) <= smax and (abs(cand - q_i) < abs(best - q_i) or abs(best) > smax):
+                    best, sign = cand, sg
+            targets[i] = best
+            speeds[i] = sign * speed * max(math.cos(best - q_i), 0.0) / r
+        return np.array(targets), np.array(speeds)
 
     def solve_arm_ik(self, arm_q_start: np.ndarray, pos_b: np.ndarray, quat_wxyz_b: np.ndarray) -> np.ndarray:
         """Damped least-squares IK for E in B (base at identity), warm-started."""

@@ -70,7 +70,8 @@ class GroundTruthProbe:
                 else:
                     body = int(b2[i])
                 out.append((body, d.contact.pos[i].copy(), f_world, t_world))
-        pushed = self.arm_bodies[np.any(d.xfrc_applied[self.arm_bodies], axis=1)]
+        xfrc = d.xfrc_applied[self.arm_bodies]
+        pushed = self.arm_bodies[np.any(xfrc, axis=1)] if xfrc.any() else ()
         for b in pushed:  # xfrc_applied acts at the body's centre of mass: [force, torque]
             x = d.xfrc_applied[b]
             out.append((int(b), d.xipos[b].copy(), x[:3].copy(), x[3:].copy()))
@@ -78,13 +79,25 @@ class GroundTruthProbe:
 
     def read(self, d: mujoco.MjData) -> GroundTruth:
         m = self.m
+        forces = self.external_forces(d)
+        qa, da = self.base_qadr, self.base_dadr
+        if not forces:  # the common free-motion tick
+            z6 = np.zeros(6)
+            return GroundTruth(
+                z6,
+                z6.copy(),
+                z6.copy(),
+                d.qpos[qa : qa + 3].copy(),
+                d.qpos[qa + 3 : qa + 7].copy(),
+                d.qvel[da : da + 6].copy(),
+                False,
+            )
         tau = np.zeros(len(self.arm_dof_idx))
         f_sum = np.zeros(3)
         m_ee = np.zeros(3)
         m_body = np.zeros(3)
         p_ee = d.site_xpos[self.ee_site]
         p_b = d.xpos[self.base_body]
-        forces = self.external_forces(d)
         for body, p, f, t in forces:
             mujoco.mj_jac(m, d, self._jacp, self._jacr, p, body)
             tau += (self._jacp[:, self.arm_dof_idx].T @ f) + (self._jacr[:, self.arm_dof_idx].T @ t)
@@ -93,7 +106,6 @@ class GroundTruthProbe:
             m_body += np.cross(p - p_b, f) + t
         r_ee = d.site_xmat[self.ee_site].reshape(3, 3)
         r_b = d.xmat[self.base_body].reshape(3, 3)
-        qa, da = self.base_qadr, self.base_dadr
         return GroundTruth(
             tau_ext_nm=tau,
             wrench_ee=np.concatenate([r_ee.T @ f_sum, r_ee.T @ m_ee]),

@@ -18,6 +18,7 @@ from fwbc.sim.scenarios import ScenarioParams, make_scenario
 
 CAMERAS = ("base", "hand", "third")
 POLICY_HZ = 15
+COS_45 = float(np.cos(np.radians(45)))
 
 
 @dataclass
@@ -30,9 +31,9 @@ class RecordResult:
 
 def fell_over(gt_quat_wxyz: np.ndarray, base_z_m: float) -> bool:
     """Tilt beyond 45° or the body down near the floor."""
-    w, x, y, z = gt_quat_wxyz
+    _, x, y, _ = gt_quat_wxyz.tolist()
     up_z = 1 - 2 * (x * x + y * y)  # z component of the body's z axis
-    return bool(up_z < np.cos(np.radians(45)) or base_z_m < 0.2)
+    return up_z < COS_45 or base_z_m < 0.2
 
 
 def record(

@@ -33,15 +33,6 @@ ARM_BODY_NAMES = [f"arm_link{i}" for i in range(1, 7)] + ["finger_left", "finger
 HOME_ARM_Q_RAD = np.array([0.0, -1.1, 2.0, 0.0, -0.9, 0.0])
 
 
-def _small_rotation_quat(rng: np.random.Generator, sd_rad: float) -> np.ndarray:
-    if sd_rad <= 0:
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    rv = rng.normal(0.0, sd_rad, 3)
-    q = np.zeros(4)
-    mujoco.mju_axisAngle2Quat(q, rv / max(np.linalg.norm(rv), 1e-12), float(np.linalg.norm(rv)))
-    return q
-
-
 class SimRobot:
     """MuJoCo sim of the M20-class robot with arm. Implements `fwbc.robot.interface.Robot`."""
 
@@ -77,6 +68,20 @@ class SimRobot:
             m.sensor_adr[m.sensor(n).id], m.sensor_adr[m.sensor(n).id] + m.sensor_dim[m.sensor(n).id]
         )  # noqa: E731
         self.s_quat, self.s_gyro, self.s_acc = sens("imu_quat"), sens("imu_gyro"), sens("imu_acc")
+        # concatenated index sets for the 18 servoed arm+leg joints and the sensed joints
+        self._q18 = np.concatenate([self.arm_qadr, self.leg_qadr])
+        self._d18 = np.concatenate([self.arm_dadr, self.leg_dadr])
+        self._act_pd18 = np.concatenate([self.act_pd_arm, self.act_pd_leg])
+        self._act_ff18 = np.concatenate([self.act_ff_arm, self.act_ff_leg])
+        self._kp18 = np.concatenate([self.arm_kp, np.full(12, self.leg_kp)])
+        self._kd18 = np.concatenate([self.arm_kd, np.full(12, self.leg_kd)])
+        self._q_sensed = np.concatenate([self._q18, self.steer_qadr])
+        self._d_sensed = np.concatenate([self._d18, self.wheel_dadr])
+        cpr = self.cfg.sensors.encoder_counts_per_rev
+        self._enc_lsb = 2 * np.pi / cpr if cpr > 0 else 0.0
+        dt = 1.0 / self.control_hz
+        self._gyro_walk_sd = self.cfg.sensors.gyro_bias_walk_rps_per_sqrt_s * np.sqrt(dt)
+        self._acc_walk_sd = self.cfg.sensors.acc_bias_walk_mps2_per_sqrt_s * np.sqrt(dt)
         self.ee_site = m.site(EE_SITE).id
         self.hand_body = m.body("arm_link6").id
         self.probe = GroundTruthProbe(m, ARM_BODY_NAMES, self.arm_dadr, EE_SITE, "base", "base_free")
@@ -181,34 +186,27 @@ class SimRobot:
     def write(self, cmd: JointCommand) -> None:
         """Hand the drivers their set-points; motor effects for this tick are evaluated here."""
         d = self.data
-        q = np.concatenate([d.qpos[self.arm_qadr], d.qpos[self.leg_qadr]])
-        dq = np.concatenate([d.qvel[self.arm_dadr], d.qvel[self.leg_dadr]])
+        q = d.qpos[self._q18]
+        dq = d.qvel[self._d18]
         q_des = np.concatenate([cmd.arm_q_des, cmd.leg_q_des])
         ff_cmd = np.concatenate([cmd.arm_tau_ff + self.arm_kd * cmd.arm_dq_des, cmd.leg_tau_ff])
-        kp = np.concatenate([self.arm_kp, np.full(12, self.leg_kp)])
-        kd = np.concatenate([self.arm_kd, np.full(12, self.leg_kd)])
-        if not (
-            np.all(np.isfinite(q_des))
-            and np.all(np.isfinite(ff_cmd))
-            and np.all(np.isfinite(cmd.wheel_dq_des))
-            and np.all(np.isfinite(cmd.steer_q_des))
-            and np.isfinite(cmd.gripper_q_des)
-        ):
+        total = float(
+            q_des @ q_des + ff_cmd @ ff_cmd + cmd.wheel_dq_des @ cmd.wheel_dq_des + cmd.steer_q_des @ cmd.steer_q_des
+        )  # finite iff every element is
+        if not (np.isfinite(total) and np.isfinite(cmd.gripper_q_des)):
             raise ValueError("JointCommand contains non-finite values")
         # the torque the driver is asked for at this tick (what a controller log would show)
-        tau_cmd = kp * (q_des - q) - kd * dq + ff_cmd
+        tau_cmd = self._kp18 * (q_des - q) - self._kd18 * dq + ff_cmd
         # dead zone: commands inside ±dz produce nothing, outside are shifted by dz
         dz_corr = -np.clip(tau_cmd, -self.deadzone, self.deadzone)
         self._ripple_now = self.ripple_amp * np.sin(self.cfg.motor.ripple_cycles_per_rad * q + self.ripple_phase)
         self._tau_cmd = tau_cmd
-        d.ctrl[self.act_pd_arm] = cmd.arm_q_des
-        d.ctrl[self.act_pd_leg] = cmd.leg_q_des
-        d.ctrl[self.act_pd_steer] = cmd.steer_q_des
-        d.ctrl[self.act_vel_wheel] = cmd.wheel_dq_des
-        ff = ff_cmd + dz_corr + self._ripple_now
-        d.ctrl[self.act_ff_arm] = ff[:6]
-        d.ctrl[self.act_ff_leg] = ff[6:]
-        d.ctrl[self.act_gripper] = cmd.gripper_q_des
+        ctrl = d.ctrl
+        ctrl[self._act_pd18] = q_des
+        ctrl[self.act_pd_steer] = cmd.steer_q_des
+        ctrl[self.act_vel_wheel] = cmd.wheel_dq_des
+        ctrl[self._act_ff18] = ff_cmd + dz_corr + self._ripple_now
+        ctrl[self.act_gripper] = cmd.gripper_q_des
 
     def step(self) -> ProprioSample:
         d = self.data
@@ -239,40 +237,42 @@ class SimRobot:
         return self._delay[0]
 
     def _measure(self) -> ProprioSample:
-        d, sc, rng = self.data, self.cfg.sensors, self.rng
+        d, sc = self.data, self.cfg.sensors
         mc = self.cfg.motor
-        dt = 1.0 / self.control_hz
-
-        def enc(q):
-            if sc.encoder_counts_per_rev <= 0:
-                return q.copy()
-            lsb = 2 * np.pi / sc.encoder_counts_per_rev
-            return np.round(q / lsb) * lsb
-
-        tau_motor = np.concatenate([d.qfrc_actuator[self.arm_dadr], d.qfrc_actuator[self.leg_dadr]])
+        z = self.rng.standard_normal(55)  # one draw per tick, sliced below (keeps the loop cheap)
+        tau_motor = d.qfrc_actuator[self._d18]
         tau_current = tau_motor - self._ripple_now  # ripple is cogging: torque without current
         noise_sd = mc.tau_noise_frac * np.abs(tau_current) + mc.tau_noise_floor_nm
-        tau_meas = self.tau_gain * tau_current + self.tau_offset + rng.normal(0, 1, 18) * noise_sd
-        self.gyro_bias += rng.normal(0, sc.gyro_bias_walk_rps_per_sqrt_s * np.sqrt(dt), 3)
-        self.acc_bias += rng.normal(0, sc.acc_bias_walk_mps2_per_sqrt_s * np.sqrt(dt), 3)
-        quat = np.zeros(4)
-        mujoco.mju_mulQuat(quat, d.sensordata[self.s_quat], _small_rotation_quat(rng, sc.quat_noise_sd_rad))
-        vn = sc.joint_vel_noise_sd_rps
+        tau_meas = self.tau_gain * tau_current + self.tau_offset + z[0:18] * noise_sd
+        self.gyro_bias += self._gyro_walk_sd * z[18:21]
+        self.acc_bias += self._acc_walk_sd * z[21:24]
+        # orientation-filter error: a small random rotation (first order, the angles are mrad)
+        dq_noise = np.empty(4)
+        dq_noise[0] = 1.0
+        dq_noise[1:] = 0.5 * sc.quat_noise_sd_rad * z[24:27]
+        dq_noise /= np.linalg.norm(dq_noise)
+        quat = np.empty(4)
+        mujoco.mju_mulQuat(quat, d.sensordata[self.s_quat], dq_noise)
+        q_all = d.qpos[self._q_sensed]
+        if self._enc_lsb > 0:
+            q_all = np.round(q_all / self._enc_lsb) * self._enc_lsb
+        dq_all = d.qvel[self._d_sensed] + sc.joint_vel_noise_sd_rps * z[27:49]
+        sd = d.sensordata
         return ProprioSample(
             t_s=self.t_s,
-            arm_q=enc(d.qpos[self.arm_qadr]),
-            arm_dq=d.qvel[self.arm_dadr] + rng.normal(0, vn, 6),
+            arm_q=q_all[0:6],
+            arm_dq=dq_all[0:6],
             arm_tau_meas=tau_meas[:6],
             arm_tau_cmd=self._tau_cmd[:6].copy(),
             gripper_q=float(d.qpos[self.grip_qadr]),
-            leg_q=enc(d.qpos[self.leg_qadr]),
-            leg_dq=d.qvel[self.leg_dadr] + rng.normal(0, vn, 12),
+            leg_q=q_all[6:18],
+            leg_dq=dq_all[6:18],
             leg_tau_meas=tau_meas[6:],
-            steer_q=enc(d.qpos[self.steer_qadr]),
-            wheel_dq=d.qvel[self.wheel_dadr] + rng.normal(0, vn, 4),
+            steer_q=q_all[18:22],
+            wheel_dq=dq_all[18:22],
             imu_quat_wxyz=quat,
-            imu_gyro=d.sensordata[self.s_gyro] + self.gyro_bias + rng.normal(0, sc.gyro_noise_sd_rps, 3),
-            imu_acc=d.sensordata[self.s_acc] + self.acc_bias + rng.normal(0, sc.acc_noise_sd_mps2, 3),
+            imu_gyro=sd[self.s_gyro] + self.gyro_bias + sc.gyro_noise_sd_rps * z[49:52],
+            imu_acc=sd[self.s_acc] + self.acc_bias + sc.acc_noise_sd_mps2 * z[52:55],
         )
 
     def ground_truth(self) -> GroundTruth:
