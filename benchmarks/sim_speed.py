@@ -50,8 +50,9 @@ def main() -> None:
     rtf_cam = record_rtf(a.scenario, min(a.seconds, 3.0), cameras=True)
     b, r = statistics.median(bare), statistics.median(rec)
     print(f"bare mj_step (same model):     {b:5.1f}x real time  ({b * 1000:.0f} steps/s), median of {a.repeats}")
-    print(f"record, {a.scenario}, no cameras:   {r:5.1f}x real time  ratio to bare {r / b:.2f}"
-          "   (targets: >= 8x, >= 0.6)")
+    print(
+        f"record, {a.scenario}, no cameras:   {r:5.1f}x real time  ratio to bare {r / b:.2f}   (targets: >= 8x, >= 0.6)"
+    )
     print(f"record, 3 cameras 96px @15 Hz: {rtf_cam:5.1f}x real time  ratio to bare {rtf_cam / b:.2f}")
 
 
