@@ -274,7 +274,7 @@ def build_mjcf(
     )
     xml = f"""<mujoco model="fwbc_m20_arm">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
-  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="1"/>
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual>
     <quality shadowsize="0" offsamples="0"/>
     <global offwidth="640" offheight="480"/>
