@@ -262,8 +262,10 @@ def build_mjcf(
     gains: ServoGains | None = None,
     world_xml: str = "",
     include_floor: bool = True,
+    equality_xml: str = "",
 ) -> str:
-    """Full MJCF: options, robot, floor, third-person camera, plus `world_xml` (scene objects)."""
+    """Full MJCF: options, robot, floor, third-person camera, plus `world_xml` (scene objects) and
+    `equality_xml` (scene constraints, e.g. a door latch)."""
     fig = fig or RobotFigures()
     passive = passive or JointPassive()
     gains = gains or ServoGains()
@@ -292,6 +294,7 @@ def build_mjcf(
   </worldbody>
   <equality>
     <joint name="gripper_mimic" joint1="gripper_right" joint2="gripper_left" polycoef="0 1 0 0 0" solref="0.005 1"/>
+    {equality_xml}
   </equality>
   <actuator>
     {_actuators_xml(fig, gains)}

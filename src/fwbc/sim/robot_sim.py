@@ -36,10 +36,10 @@ HOME_ARM_Q_RAD = np.array([0.0, -1.1, 2.0, 0.0, -0.9, 0.0])
 class SimRobot:
     """MuJoCo sim of the M20-class robot with arm. Implements `fwbc.robot.interface.Robot`."""
 
-    def __init__(self, config: SimConfig | None = None, world_xml: str = ""):
+    def __init__(self, config: SimConfig | None = None, world_xml: str = "", equality_xml: str = ""):
         self.cfg = config or SimConfig()
         self.control_hz = self.cfg.control_hz
-        self.xml = build_mjcf(self.cfg.figures, self.cfg.passive, self.cfg.gains, world_xml)
+        self.xml = build_mjcf(self.cfg.figures, self.cfg.passive, self.cfg.gains, world_xml, equality_xml=equality_xml)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.model.opt.timestep = self.cfg.physics_dt_s
         self.data = mujoco.MjData(self.model)

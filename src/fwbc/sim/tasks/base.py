@@ -39,6 +39,9 @@ class Task:
     def world_xml(self) -> str:
         return ""
 
+    def equality_xml(self) -> str:
+        return ""
+
     def base_start(self) -> tuple[float, float, float]:
         """Randomised start pose of the base (x, y, yaw) in the world."""
         r = self.rng

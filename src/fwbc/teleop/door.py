@@ -1,0 +1,116 @@
+"""Scripted operator for door opening: approach, grasp the lever, press it, push the door open by
+the handle, let go, tuck the arm and drive through (the body keeps the door open)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
+from fwbc.sim.tasks.base import base_pose
+from fwbc.sim.tasks.door import Door
+from fwbc.teleop.operator import Operator, OperatorOutput
+
+OPEN, CLOSED = 0.04, 0.0
+TUCK_ARM_Q_RAD = np.array([0.0, -1.9, 2.6, 0.0, -0.7, 0.0])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def mat_to_quat_wxyz(r: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r).ravel())
+    return q
+
+
+class DoorOperator(Operator):
+    grasp_along_bar_m = 0.07
+    grasp_offset_m = 0.02  # E ahead of the bar axis (bar centred in the pads)
+    standoff_m = 0.56
+    press_rad = 0.55
+    release_door_rad = 0.58
+    push_force_n = 45.0
+    cross_y_m = -0.14
+
+    def _ee(self, sim, door: float, lever: float, back_m: float = 0.0):
+        """E pose target in B for holding the handle at the given door and lever angles."""
+        task: Door = self.task
+        p = task.handle_point_world(self.grasp_along_bar_m, lever, door)
+        normal = rot_z(door) @ np.array([1.0, 0, 0])
+        p = p + (self.grasp_offset_m - back_m) * normal
+        r_w = rot_z(door) @ rot_x(np.pi / 2 - lever)
+        pos, rot = base_pose(sim)
+        return rot.T @ (p - pos), mat_to_quat_wxyz(rot.T @ r_w), rot.T @ normal
+
+    def command(self, t, s, sim) -> OperatorOutput:
+        task: Door = self.task
+        zero = np.zeros(3)
+        st = self.state
+        if st == "start":
+            self.goto("approach", t)
+            st = self.state
+        if st == "approach":
+            g = task.handle_point_world(self.grasp_along_bar_m, 0.0, 0.0)
+            u, dist = self.drive_to(sim, np.array([g[0] - self.standoff_m, g[1]]), 0.0)
+            if dist < 0.015 and np.linalg.norm(sim.data.qvel[0:2]) < 0.03:
+                self.goto("pregrasp", t)
+            return self.output(sim, s, u, arm_q=HOME_ARM_Q_RAD, gripper=OPEN)
+        if st in ("pregrasp", "reach"):
+            a = min(1.0, self.elapsed(t) / 1.2) if st == "reach" else 0.0
+            pos, quat, _ = self._ee(sim, 0.0, 0.0, back_m=0.12 * (1 - a))
+            if self.elapsed(t) > (1.5 if st == "pregrasp" else 1.6):
+                self.goto("reach" if st == "pregrasp" else "close", t)
+            touch = sim.ground_truth().contact
+            return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=OPEN,
+                               phase="touch" if touch else "free")
+        if st == "close":
+            pos, quat, _ = self._ee(sim, 0.0, 0.0)
+            if self.elapsed(t) > 0.8:
+                self.goto("press", t)
+            return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, phase="touch")
+        if st == "press":
+            lever = self.press_rad * min(1.0, self.elapsed(t) / 1.0)
+            pos, quat, _ = self._ee(sim, 0.0, lever)
+            if self.elapsed(t) > 1.3 and not task.latched():
+                self.goto("push", t)
+            elif self.elapsed(t) > 4.0:  # the latch did not release: press again
+                self.goto("close", t)
+            return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, phase="transition")
+        if st == "push":
+            door_now = task.door_angle()
+            door_cmd = min(door_now + 0.12, self.release_door_rad + 0.05)
+            pos, quat, normal_b = self._ee(sim, door_cmd, self.press_rad)
+            g = task.handle_point_world(self.grasp_along_bar_m, self.press_rad, door_now)
+            u, _ = self.drive_to(sim, np.array([min(g[0] - self.standoff_m, task.wall_x - 0.2), g[1]]), 0.0,
+                                 gain=1.0)
+            force = self.push_force_n * min(1.0, self.elapsed(t) / 0.5) * normal_b
+            if door_now > self.release_door_rad:
+                self.goto("release", t)
+            return self.output(sim, s, u, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, force_b=force,
+                               phase="contact-hold")
+        if st == "release":
+            door = task.door_angle()
+            back = 0.08 * min(1.0, self.elapsed(t) / 0.6)
+            pos, quat, _ = self._ee(sim, door, 0.0, back_m=back)
+            if self.elapsed(t) > 0.7:
+                self.goto("tuck", t)
+            return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=OPEN, phase="release")
+        if st == "tuck":
+            if self.elapsed(t) > 0.8:
+                self.goto("cross", t)
+            return self.output(sim, s, zero, arm_q=TUCK_ARM_Q_RAD, gripper=OPEN)
+        # cross: drive through; the body pushes the door
+        goal = np.array([task.wall_x + 1.2, self.cross_y_m])
+        u, dist = self.drive_to(sim, goal, 0.0, gain=1.0)
+        u[0] = min(max(u[0], 0.0), 0.35)
+        if base_pose(sim)[0][0] > task.wall_x + task.wall_thickness_m + task.cross_margin_m + 0.1:
+            self.done = True
+        return self.output(sim, s, u, arm_q=TUCK_ARM_Q_RAD, gripper=OPEN)
