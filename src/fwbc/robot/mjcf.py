@@ -172,12 +172,12 @@ def _arm_xml(fig: RobotFigures, jp: JointPassive) -> str:
                 <body name="finger_left" pos="{ee - fl / 2} 0 0">
                   {_inertial(a.finger_mass_kg, (fl / 2, 0.006, 0.015))}
                   <joint name="gripper_left" type="slide" axis="0 1 0" range="0 {s}" limited="true" damping="2" armature="0.01"/>
-                  <geom name="finger_left_pad" type="box" size="{fl / 2} 0.006 0.015" pos="0 0.006 0" {ROBOT_GEOM} friction="1.2 0.02 0.001" rgba="0.1 0.1 0.1 1"/>
+                  <geom name="finger_left_pad" type="box" size="{fl / 2} 0.006 0.015" pos="0 0.006 0" {ROBOT_GEOM} condim="4" friction="1.2 0.03 0.001" rgba="0.1 0.1 0.1 1"/>
                 </body>
                 <body name="finger_right" pos="{ee - fl / 2} 0 0">
                   {_inertial(a.finger_mass_kg, (fl / 2, 0.006, 0.015))}
                   <joint name="gripper_right" type="slide" axis="0 -1 0" range="0 {s}" limited="true" damping="2" armature="0.01"/>
-                  <geom name="finger_right_pad" type="box" size="{fl / 2} 0.006 0.015" pos="0 -0.006 0" {ROBOT_GEOM} friction="1.2 0.02 0.001" rgba="0.1 0.1 0.1 1"/>
+                  <geom name="finger_right_pad" type="box" size="{fl / 2} 0.006 0.015" pos="0 -0.006 0" {ROBOT_GEOM} condim="4" friction="1.2 0.03 0.001" rgba="0.1 0.1 0.1 1"/>
                 </body>
               </body>
             </body>

@@ -53,6 +53,8 @@ class OperatorOutput:
 class Operator:
     support_limit = np.array([0.15, 0.1, 0.3])
     drive_limit = np.array([0.45, 0.3, 0.5])
+    ee_speed_limit_mps = 0.3
+    joint_speed_limit_rps = 1.2
 
     def __init__(self, task: Task, wbc: WBC):
         self.task = task
@@ -60,6 +62,8 @@ class Operator:
         self.state = "start"
         self.t_state = 0.0
         self.done = False
+        self._last_ee: np.ndarray | None = None
+        self._last_q: np.ndarray | None = None
         lg = wbc.fig.legs
         kv = task.sim.cfg.gains.wheel_kv_nms_per_rad  # the task is set up on its sim first
         self.support_gain = lg.wheel_radius_m**2 / (4 * kv)  # m/s per N
@@ -103,6 +107,24 @@ class Operator:
                support: bool = True) -> OperatorOutput:
         f = np.zeros(3) if force_b is None else np.asarray(force_b, float)
         tau_ff = self.wbc.ee_force_to_torque(s.arm_q, f)
+        # a human operator's hand moves smoothly: rate-limit the targets (and start from where the arm is)
+        dt = 1.0 / sim.control_hz
+        if ee_pos_b is not None:
+            if self._last_ee is None:
+                self._last_ee = self.wbc.ee_pose_body(s.arm_q).translation.copy()
+            step = np.asarray(ee_pos_b, float) - self._last_ee
+            n = float(np.linalg.norm(step))
+            lim = self.ee_speed_limit_mps * dt
+            self._last_ee = self._last_ee + (step if n <= lim else step * (lim / n))
+            ee_pos_b = self._last_ee.copy()
+            self._last_q = None
+        elif arm_q is not None:
+            if self._last_q is None:
+                self._last_q = np.asarray(s.arm_q, float).copy()
+            lim = self.joint_speed_limit_rps * dt
+            self._last_q = self._last_q + np.clip(np.asarray(arm_q, float) - self._last_q, -lim, lim)
+            arm_q = self._last_q.copy()
+            self._last_ee = None
         u_exec = base_nom + (self.body_support(sim) if support else 0.0)
         cmd = WBCCommand(
             base_vel_cmd=u_exec,

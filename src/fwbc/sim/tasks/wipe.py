@@ -1,0 +1,214 @@
+"""Whiteboard wiping: Approach, Pick (eraser), Wiping, Place, Leave.
+
+Dirt lives on a 2 cm grid over the board. It is removed only where the eraser presses while
+sliding: in each tick, every cell under the eraser–board contact patch loses dirt at a rate
+k · F_n · v (F_n the eraser's total normal force on the board, v its sliding speed), and only
+when F_n ≥ `min_normal_force_n` and v ≥ `min_slide_speed_mps` — so cleaning needs sustained
+contact force. Stain patterns come from two families: `id` (in-domain: one or two rectangular
+blobs in the central region) and `ood` (out-of-domain: a diagonal stroke, or scattered spots
+near the edges); `eval` draws them 1:2 (id:ood) from the seed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fwbc.robot.mjcf import WORLD_GEOM
+from fwbc.sim.tasks.base import Task, any_finger_touch, geoms_of_body, grasped, world_to_base
+
+CELL_M = 0.02
+VIS_CELL_M = 0.04
+
+
+class Wipe(Task):
+    name = "wipe"
+    text = "pick up the eraser, wipe the stains off the whiteboard, and put the eraser back"
+    stage_names = ("Approach", "Pick", "Wiping", "Place", "Leave")
+    max_seconds = 60.0
+    board_y_m = (-0.45, 0.45)
+    board_z_m = (0.45, 1.00)
+    table_top_m = 0.40
+    eraser_half_m = (0.03, 0.025, 0.03)  # held against the palm, 1 cm proud of the fingertips
+    eraser_mass_kg = 0.12
+    removal_per_n_m = 1.6  # k: dirt *= exp(−k F_n v dt)
+    min_normal_force_n = 5.0
+    min_slide_speed_mps = 0.02
+    clean_goal = 0.85  # cleaned fraction for the Wiping stage
+    reach_x_m = (0.35, 0.75)
+    reach_y_m = 0.15
+    lifted_m = 0.02
+    resting_tol_m = 0.006
+    place_tol_m = 0.06
+    leave_dist_m = 0.20
+
+    def __init__(self, params):
+        super().__init__(params)
+        r = self.rng
+        self.board_x = 1.25 + float(r.uniform(-0.05, 0.05))
+        self.eraser_xy0 = np.array([self.board_x - 0.42 + r.uniform(-0.02, 0.02), 0.72 + r.uniform(-0.03, 0.03)])
+        variant = params.variant or "id"
+        if variant == "eval":
+            variant = "id" if r.uniform() < 1 / 3 else "ood"
+        if variant not in ("id", "ood"):
+            raise ValueError(f"wipe variant must be id, ood or eval, got {params.variant!r}")
+        self.stain_family = variant
+        self.dirt0 = self._stains(variant)
+        self.dirt = self.dirt0.copy()
+
+    # ---- board grid: cell (i, j) covers y ∈ y0 + [i, i+1]·CELL, z ∈ z0 + [j, j+1]·CELL
+    @property
+    def grid_shape(self) -> tuple[int, int]:
+        return (round((self.board_y_m[1] - self.board_y_m[0]) / CELL_M),
+                round((self.board_z_m[1] - self.board_z_m[0]) / CELL_M))
+
+    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        ny, nz = self.grid_shape
+        y = self.board_y_m[0] + (np.arange(ny) + 0.5) * CELL_M
+        z = self.board_z_m[0] + (np.arange(nz) + 0.5) * CELL_M
+        return y, z
+
+    def _stains(self, family: str) -> np.ndarray:
+        r = self.rng
+        y, z = self.cell_centres()
+        yy, zz = np.meshgrid(y, z, indexing="ij")
+        dirt = np.zeros(self.grid_shape)
+        if family == "id":
+            for _ in range(int(r.integers(1, 3))):
+                cy, cz = r.uniform(-0.15, 0.15), r.uniform(0.62, 0.82)
+                hy, hz = r.uniform(0.05, 0.09), r.uniform(0.04, 0.07)
+                dirt[(np.abs(yy - cy) < hy) & (np.abs(zz - cz) < hz)] = 1.0
+        elif r.uniform() < 0.5:  # a diagonal stroke
+            y0, z0 = r.uniform(-0.25, -0.05), r.uniform(0.55, 0.65)
+            y1, z1 = y0 + r.uniform(0.2, 0.3), z0 + r.uniform(0.15, 0.25) * r.choice([-1, 1]) * 0.8 + 0.1
+            t = np.clip(((yy - y0) * (y1 - y0) + (zz - z0) * (z1 - z0)) / ((y1 - y0) ** 2 + (z1 - z0) ** 2), 0, 1)
+            dist = np.hypot(yy - (y0 + t * (y1 - y0)), zz - (z0 + t * (z1 - z0)))
+            dirt[dist < 0.025] = 1.0
+        else:  # scattered spots, nearer the edges
+            for _ in range(int(r.integers(4, 7))):
+                cy, cz = r.uniform(-0.3, 0.3), r.uniform(0.53, 0.9)
+                dirt[np.hypot(yy - cy, zz - cz) < 0.025] = 1.0
+        if not dirt.any():
+            dirt[len(y) // 2, len(z) // 2] = 1.0
+        return dirt
+
+    def stain_boxes(self, margin_m: float = 0.03) -> list[tuple[float, float, float, float]]:
+        """Bounding boxes (y_min, y_max, z_min, z_max) of connected stain regions (privileged)."""
+        from scipy import ndimage
+
+        y, z = self.cell_centres()
+        labels, n = ndimage.label(self.dirt0 > 0)
+        boxes = []
+        for sl in ndimage.find_objects(labels):
+            iy, iz = sl
+            boxes.append((y[iy.start] - CELL_M / 2 - margin_m, y[iy.stop - 1] + CELL_M / 2 + margin_m,
+                          z[iz.start] - CELL_M / 2 - margin_m, z[iz.stop - 1] + CELL_M / 2 + margin_m))
+        return boxes
+
+    def world_xml(self) -> str:
+        bx = self.board_x
+        (y0, y1), (z0, z1) = self.board_y_m, self.board_z_m
+        ex, ey = self.eraser_xy0
+        hx, hy, hz = self.eraser_half_m
+        m = self.eraser_mass_kg
+        i = [m * (b * b + c * c) / 3 for a, b, c in ((hx, hy, hz), (hy, hx, hz), (hz, hx, hy))]
+        # visual stain cells (no collision), only where there is dirt; alpha follows the dirt left
+        vis = []
+        ys, zs = self.cell_centres()
+        k = round(VIS_CELL_M / CELL_M)
+        for a in range(0, len(ys), k):
+            for b in range(0, len(zs), k):
+                if self.dirt0[a : a + k, b : b + k].any():
+                    cy, cz = ys[a : a + k].mean(), zs[b : b + k].mean()
+                    vis.append(f'<geom name="stain_{a}_{b}" type="box" pos="{bx - 0.0006:.4f} {cy:.4f} {cz:.4f}" '
+                               f'size="0.0005 {VIS_CELL_M / 2} {VIS_CELL_M / 2}" contype="0" conaffinity="0" '
+                               f'rgba="0.15 0.15 0.45 1"/>')
+        self._vis_cells = [(v.split('"')[1]) for v in vis]
+        return f"""
+    <geom name="board" type="box" pos="{bx + 0.01} {(y0 + y1) / 2} {(z0 + z1) / 2}" size="0.01 {(y1 - y0) / 2} {(z1 - z0) / 2}" {WORLD_GEOM} friction="0.3 0.005 0.0001" rgba="0.97 0.97 0.97 1"/>
+    <geom name="board_stand" type="box" pos="{bx + 0.06} 0 0.225" size="0.04 0.3 0.225" {WORLD_GEOM} rgba="0.4 0.4 0.45 1"/>
+    <geom name="side_table" type="box" pos="{ex + 0.1} {ey} {self.table_top_m / 2}" size="0.2 0.18 {self.table_top_m / 2}" {WORLD_GEOM} rgba="0.55 0.4 0.25 1"/>
+    <body name="eraser" pos="{ex} {ey} {self.table_top_m + hz + 0.001}">
+      <freejoint name="eraser_free"/>
+      <inertial pos="0 0 0" mass="{m}" diaginertia="{i[0]:.6g} {i[1]:.6g} {i[2]:.6g}"/>
+      <geom name="eraser_geom" type="box" size="{hx} {hy} {hz}" {WORLD_GEOM} friction="0.3 0.005 0.0001" rgba="0.9 0.2 0.2 1"/>
+    </body>
+    {"".join(vis)}"""
+
+    def setup(self, sim) -> None:
+        super().setup(sim)
+        m = sim.model
+        self.eraser_body = m.body("eraser").id
+        self.eraser_geoms = geoms_of_body(m, "eraser")
+        self.board_geom = m.geom("board").id
+        self.vis_ids = [(m.geom(n).id, n) for n in self._vis_cells]
+        self.dirt = self.dirt0.copy()
+        self._corner_signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=float)
+
+    def eraser_pos(self) -> np.ndarray:
+        return self.sim.data.xpos[self.eraser_body].copy()
+
+    def cleaned_fraction(self) -> float:
+        return float(1.0 - self.dirt.sum() / self.dirt0.sum())
+
+    def step_physics(self, sim) -> None:
+        import mujoco
+
+        d, m = sim.data, sim.model
+        n = d.ncon
+        if not n:
+            return
+        g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
+        e = self.eraser_geoms[0]
+        sel = np.flatnonzero(((g1 == e) & (g2 == self.board_geom)) | ((g2 == e) & (g1 == self.board_geom)))
+        if not len(sel):
+            return
+        f6 = np.zeros(6)
+        fn = 0.0
+        for i in sel:
+            mujoco.mj_contactForce(m, d, int(i), f6)
+            fn += f6[0]
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self.eraser_body, vel, 0)
+        v_slide = float(np.hypot(vel[4], vel[5]))  # world y, z (the board plane)
+        if fn < self.min_normal_force_n or v_slide < self.min_slide_speed_mps:
+            return
+        # the contact patch: the eraser's corners within 8 mm of the board face, projected on it
+        # (MuJoCo's box–box contact points can all lie on one edge when the eraser tilts a little)
+        rot = d.xmat[self.eraser_body].reshape(3, 3)
+        corners = d.xpos[self.eraser_body] + (self._corner_signs * self.eraser_half_m) @ rot.T
+        near = corners[corners[:, 0] > self.board_x - 0.008]
+        pts = near if len(near) >= 2 else d.contact.pos[sel]
+        pad = 0.003
+        y_lo, y_hi = pts[:, 1].min() - pad, pts[:, 1].max() + pad
+        z_lo, z_hi = pts[:, 2].min() - pad, pts[:, 2].max() + pad
+        ys, zs = self.cell_centres()
+        iy = (ys >= y_lo) & (ys <= y_hi)
+        iz = (zs >= z_lo) & (zs <= z_hi)
+        self.dirt[np.ix_(iy, iz)] *= np.exp(-self.removal_per_n_m * fn * v_slide / sim.control_hz)
+
+    def update_visuals(self, sim) -> None:
+        k = round(VIS_CELL_M / CELL_M)
+        for gid, name in self.vis_ids:
+            a, b = (int(x) for x in name.split("_")[1:])
+            d0 = self.dirt0[a : a + k, b : b + k]
+            sim.model.geom_rgba[gid, 3] = float(self.dirt[a : a + k, b : b + k].sum() / max(d0.sum(), 1e-9))
+
+    def stage_conditions(self, sim) -> np.ndarray:
+        p = self.eraser_pos()
+        p_b = world_to_base(sim, p)
+        speed = float(np.linalg.norm(sim.data.qvel[0:2]))
+        bottom = p[2] - self.eraser_half_m[2]
+        held = grasped(sim, self.eraser_geoms)
+        resting = abs(bottom - self.table_top_m) < self.resting_tol_m
+        home = np.linalg.norm(p[:2] - self.eraser_xy0) < self.place_tol_m
+        ee = sim.data.site_xpos[sim.ee_site]
+        return np.array([
+            self.reach_x_m[0] < p_b[0] < self.reach_x_m[1] and abs(p_b[1]) < self.reach_y_m and speed < 0.05,
+            held and bottom > self.table_top_m + self.lifted_m,
+            self.cleaned_fraction() >= self.clean_goal,
+            resting and home and not any_finger_touch(sim, self.eraser_geoms),
+            resting and home and np.linalg.norm(ee - p) > self.leave_dist_m,
+        ])
+
+    def metrics(self) -> dict:
+        return {"cleaned_fraction": self.cleaned_fraction(), "stain_family": self.stain_family}

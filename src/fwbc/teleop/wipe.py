@@ -1,0 +1,168 @@
+"""Scripted operator for whiteboard wiping: pick the eraser, wipe each stain region in a raster
+with a normal force command (and a tangential one against friction), put the eraser back."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
+from fwbc.sim.tasks.base import base_pose
+from fwbc.sim.tasks.wipe import Wipe
+from fwbc.teleop.operator import Operator, OperatorOutput
+
+OPEN, CLOSED = 0.04, 0.0
+
+
+class WipeOperator(Operator):
+    standoff_m = 0.56  # eraser ahead of B while picking / placing
+    board_reach_m = 0.50  # E ahead of B while wiping
+    grasp_offset_m = 0.02  # E ahead of the eraser centre: its back face on the palm
+    normal_force_n = 20.0
+    friction_ff = 0.3  # tangential force command = friction_ff × normal force, along the stroke
+    stroke_speed_mps = 0.15
+    stroke_step_m = 0.035
+    max_passes = 2
+
+    def __init__(self, task, wbc):
+        super().__init__(task, wbc)
+        self.passes = 0
+        self.box_i = 0
+        self.path: list[np.ndarray] = []
+
+    def _raster(self, box) -> list[np.ndarray]:
+        y0, y1, z0, z1 = box
+        zs = np.arange(z1 - 0.02, z0 + 0.02 - 1e-9, -self.stroke_step_m)
+        if len(zs) == 0:
+            zs = np.array([(z0 + z1) / 2])
+        pts = []
+        for i, z in enumerate(zs):
+            a, b = (y0 + 0.02, y1 - 0.02) if i % 2 == 0 else (y1 - 0.02, y0 + 0.02)
+            pts += [np.array([a, z]), np.array([b, z])]
+        return pts
+
+    def command(self, t, s, sim) -> OperatorOutput:
+        task: Wipe = self.task
+        zero = np.zeros(3)
+        st = self.state
+        er = task.eraser_pos()
+        grasp_z = task.table_top_m + task.eraser_half_m[2]
+        ex, ey = task.eraser_xy0
+        pick_base = np.array([ex - self.standoff_m, ey])
+        bx = task.board_x
+        contact_x = bx - (task.eraser_half_m[0] - self.grasp_offset_m)  # E x with the eraser face on the board
+        boxes = task.stain_boxes()
+        if st == "start":
+            self.goto("approach", t)
+            st = self.state
+        if st == "approach":
+            u, dist = self.drive_to(sim, pick_base, 0.0)
+            if dist < 0.015 and np.linalg.norm(sim.data.qvel[0:2]) < 0.03:
+                self.goto("pregrasp", t)
+            return self.output(sim, s, u, arm_q=HOME_ARM_Q_RAD, gripper=OPEN)
+        if st in ("pregrasp", "reach"):
+            a = min(1.0, self.elapsed(t) / 1.2) if st == "reach" else 0.0
+            x = er[0] - 0.12 + a * (0.12 + self.grasp_offset_m)
+            if self.elapsed(t) > (1.5 if st == "pregrasp" else 1.6):
+                self.goto("reach" if st == "pregrasp" else "close", t)
+            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [x, ey if st == "pregrasp" else er[1],
+                                                                                  grasp_z]), gripper=OPEN)
+        if st == "close":
+            if not hasattr(self, "grip_xy"):
+                self.grip_xy = np.array([er[0] + self.grasp_offset_m, er[1]])
+            if self.elapsed(t) > 0.8:
+                self.goto("lift", t)
+            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [*self.grip_xy, grasp_z]),
+                               gripper=CLOSED, phase="contact-hold")
+        if st == "lift":
+            z = grasp_z + 0.08 * min(1.0, self.elapsed(t) / 1.0)
+            if self.elapsed(t) > 1.2:
+                self.goto("to_board", t)
+            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [*self.grip_xy, z]), gripper=CLOSED,
+                               phase="contact-hold")
+        if st == "to_board":
+            box = boxes[self.box_i]
+            yc, zc = (box[0] + box[1]) / 2, (box[2] + box[3]) / 2
+            pos = base_pose(sim)[0]
+            goal = np.array([contact_x - self.board_reach_m, yc])
+            if pos[1] > 0.3 and pos[0] < goal[0] - 0.05:  # clear of the side table first
+                goal = np.array([pos[0], 0.25])
+            u, dist = self.drive_to(sim, goal, 0.0)
+            ee_b = np.array([self.board_reach_m - 0.08, 0.0, zc - float(base_pose(sim)[0][2])])
+            if dist < 0.015 and np.linalg.norm(sim.data.qvel[0:2]) < 0.03 and abs(pos[1] - yc) < 0.02:
+                self.path = self._raster(box)
+                self.goto("press", t)
+            return self.output(sim, s, u, ee_pos_b=ee_b, gripper=CLOSED, phase="contact-hold")
+        if st == "press":
+            y, z = self.path[0]
+            a = min(1.0, self.elapsed(t) / 1.0)
+            x = contact_x - 0.06 * (1 - a)
+            f = np.array([self.normal_force_n * a, 0.0, 0.0]) if a > 0.8 else zero
+            if self.elapsed(t) > 1.3:
+                self.seg_start = t
+                self.goto("wipe", t)
+            touch = sim.ground_truth().contact
+            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [x, y, z]), gripper=CLOSED,
+                               force_b=f, phase="transition" if touch else "contact-hold")
+        if st == "wipe":
+            p0, p1 = self.path[0], self.path[1]
+            seg = p1 - p0
+            length = max(float(np.linalg.norm(seg)), 1e-6)
+            a = min(1.0, self.elapsed(t) * self.stroke_speed_mps / length)
+            y, z = p0 + a * seg
+            direction_b = np.array([0.0, seg[0], seg[1]]) / length
+            f = np.array([self.normal_force_n, 0.0, 0.0]) + self.friction_ff * self.normal_force_n * direction_b
+            if a >= 1.0:
+                self.path.pop(0)
+                self.goto("wipe", t)
+                if len(self.path) < 2:
+                    self.goto("lift_off", t)
+            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [contact_x, y, z]), gripper=CLOSED,
+                               force_b=f, phase="contact-hold")
+        if st == "lift_off":
+            box = boxes[self.box_i]
+            zc = (box[2] + box[3]) / 2
+            a = min(1.0, self.elapsed(t) / 0.6)
+            y = float(base_pose(sim)[0][1])
+            if self.elapsed(t) > 0.8:
+                self.box_i += 1
+                if self.box_i >= len(boxes):
+                    self.passes += 1
+                    self.box_i = 0
+                    done = task.cleaned_fraction() >= task.clean_goal or self.passes >= self.max_passes
+                    self.goto("to_table" if done else "to_board", t)
+                else:
+                    self.goto("to_board", t)
+            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [contact_x - 0.08 * a, y, zc]),
+                               gripper=CLOSED, phase="release")
+        if st == "to_table":
+            pos = base_pose(sim)[0]
+            goal = pick_base
+            if pos[0] > pick_base[0] + 0.05 and abs(pos[1] - ey) > 0.05:  # back off from the board first
+                goal = np.array([pick_base[0], pos[1]])
+            u, dist = self.drive_to(sim, goal, 0.0)
+            ee_b = np.array([self.standoff_m, 0.0, grasp_z + 0.08 - float(base_pose(sim)[0][2])])
+            if dist < 0.015 and np.linalg.norm(sim.data.qvel[0:2]) < 0.03:
+                self.goto("lower", t)
+            return self.output(sim, s, u, ee_pos_b=ee_b, gripper=CLOSED, phase="contact-hold")
+        if st == "lower":
+            z = grasp_z + 0.08 - 0.078 * min(1.0, self.elapsed(t) / 1.2)
+            if self.elapsed(t) > 1.5:
+                self.goto("release", t)
+            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [ex + self.grasp_offset_m, ey, z]),
+                               gripper=CLOSED, phase="contact-hold")
+        if st == "release":
+            if self.elapsed(t) > 0.8:
+                self.goto("retreat", t)
+            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [ex + self.grasp_offset_m, ey,
+                                                                                  grasp_z + 0.002]),
+                               gripper=OPEN, phase="release")
+        if st == "retreat":
+            a = min(1.0, self.elapsed(t) / 1.0)
+            if self.elapsed(t) > 1.2:
+                self.goto("leave", t)
+            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(
+                sim, [ex + self.grasp_offset_m - 0.15 * a, ey, grasp_z + 0.05 * a]), gripper=OPEN)
+        u = np.array([-0.3, 0.0, 0.0]) if self.elapsed(t) < 1.5 else zero
+        if self.elapsed(t) > 2.0:
+            self.done = True
+        return self.output(sim, s, u, arm_q=HOME_ARM_Q_RAD, gripper=OPEN)
