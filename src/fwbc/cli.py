@@ -55,6 +55,47 @@ def _demo(args: argparse.Namespace) -> int:
     return 1 if res.fell else 0
 
 
+def _collect(args: argparse.Namespace) -> int:
+    from fwbc.data.collect import collect
+
+    if (args.task is None) == (args.mix is None):
+        raise ValueError("give exactly one of --task or --mix")
+    rows = collect(
+        args.out,
+        task=args.task,
+        mix=args.mix,
+        episodes=args.episodes,
+        seed=args.seed,
+        resume=args.resume,
+        cameras=not args.no_cameras,
+        image_px=args.image_px,
+        variant=args.variant,
+        export=not args.no_lerobot,
+    )
+    ok = sum(r["success"] for r in rows)
+    print(f"{args.out}: {len(rows)} episodes, {ok} reached all five stages")
+    return 0
+
+
+def _data_info(args: argparse.Namespace) -> int:
+    import json
+
+    from fwbc.data.collect import dataset_info
+
+    info = dataset_info(args.dir)
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(f"{args.dir}: {info['episodes']} episodes, {info['hours']:.3f} h, LeRobot export: {info['lerobot']}")
+    print(f"{'task':<16}{'share':>7}{'episodes':>10}{'hours':>8}{'success':>9}  stage reached 0..5")
+    for name, t in info["tasks"].items():
+        print(
+            f"{name:<16}{info['composition'][name]:>7.1%}{t['episodes']:>10}{t['seconds'] / 3600:>8.3f}"
+            f"{t['success'] / t['episodes']:>9.0%}  {t['stage_reached']}"
+        )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from fwbc.sim.scenarios import SCENARIOS
 
@@ -78,6 +119,27 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--cameras", action="store_true", help="also render base/hand/third cameras at 15 Hz")
     r.add_argument("--image-px", type=int, default=96)
     r.set_defaults(func=_record)
+
+    from fwbc.data.collect import TASKS
+
+    c = sub.add_parser("collect", help="scripted-teleoperation episodes -> WL&Arm-Sim dataset (200 Hz + LeRobot 15 Hz)")
+    c.add_argument("--task", choices=TASKS)
+    c.add_argument("--mix", choices=["paper"], help="the paper's composition over --episodes")
+    c.add_argument("--episodes", type=int, default=1)
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--out", required=True)
+    c.add_argument("--resume", action="store_true", help="continue an interrupted collection in --out")
+    c.add_argument("--no-cameras", action="store_true")
+    c.add_argument("--image-px", type=int, default=96)
+    c.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood, eval (1:2)")
+    c.add_argument("--no-lerobot", action="store_true", help="skip the LeRobotDataset export")
+    c.set_defaults(func=_collect)
+
+    data = sub.add_parser("data", help="dataset tools").add_subparsers(dest="data_cmd", required=True)
+    i = data.add_parser("info", help="episodes, hours, composition and stage success of a dataset folder")
+    i.add_argument("dir")
+    i.add_argument("--json", action="store_true")
+    i.set_defaults(func=_data_info)
     return p
 
 

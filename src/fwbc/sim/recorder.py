@@ -29,6 +29,54 @@ class RecordResult:
     frames_path: Path | None = None
 
 
+def stream_row(
+    s,
+    sim: SimRobot,
+    wbc: WBC,
+    jc,
+    gt,
+    base_cmd_nom,
+    phase: str,
+    stage: int,
+    payload_kg: float,
+    force_intent,
+    episode: int,
+) -> dict:
+    """One row of the 200 Hz stream (DESIGN.md §3 columns + our extensions) for the current tick."""
+    return {
+        "t_s": s.t_s,
+        "episode": episode,
+        "arm_q": s.arm_q,
+        "arm_dq": s.arm_dq,
+        "arm_tau_meas": s.arm_tau_meas,
+        "arm_tau_cmd": sim._tau_cmd[:6],
+        "gripper_q": s.gripper_q,
+        "leg_q": s.leg_q,
+        "leg_dq": s.leg_dq,
+        "leg_tau_meas": s.leg_tau_meas,
+        "wheel_dq": s.wheel_dq,
+        "imu_quat_wxyz": s.imu_quat_wxyz,
+        "imu_gyro": s.imu_gyro,
+        "imu_acc": s.imu_acc,
+        "base_cmd_nom": base_cmd_nom,
+        "base_cmd_exec": wbc.last_exec,
+        "gt_tau_ext": gt.tau_ext_nm,
+        "gt_wrench_ee": gt.wrench_ee,
+        "gt_wrench_body": gt.wrench_body,
+        "gt_base_pos": gt.base_pos_m,
+        "gt_base_quat_wxyz": gt.base_quat_wxyz,
+        "gt_base_vel": gt.base_vel,
+        "gt_contact": gt.contact,
+        "phase": phase,
+        "stage": stage,
+        "payload_kg": payload_kg,
+        "force_intent": force_intent,
+        "steer_q": s.steer_q,
+        "arm_q_des": jc.arm_q_des,
+        "gt_arm_q": sim.data.qpos[sim.arm_qadr],
+    }
+
+
 def fell_over(gt_quat_wxyz: np.ndarray, base_z_m: float) -> bool:
     """Tilt beyond 45° or the body down near the floor."""
     _, x, y, _ = gt_quat_wxyz.tolist()
@@ -78,38 +126,7 @@ def record(
         sim.write(jc)
         gt = sim.ground_truth()
         writer.append(
-            {
-                "t_s": s.t_s,
-                "episode": episode,
-                "arm_q": s.arm_q,
-                "arm_dq": s.arm_dq,
-                "arm_tau_meas": s.arm_tau_meas,
-                "arm_tau_cmd": sim._tau_cmd[:6],
-                "gripper_q": s.gripper_q,
-                "leg_q": s.leg_q,
-                "leg_dq": s.leg_dq,
-                "leg_tau_meas": s.leg_tau_meas,
-                "wheel_dq": s.wheel_dq,
-                "imu_quat_wxyz": s.imu_quat_wxyz,
-                "imu_gyro": s.imu_gyro,
-                "imu_acc": s.imu_acc,
-                "base_cmd_nom": cmd.base_vel_cmd,
-                "base_cmd_exec": wbc.last_exec,
-                "gt_tau_ext": gt.tau_ext_nm,
-                "gt_wrench_ee": gt.wrench_ee,
-                "gt_wrench_body": gt.wrench_body,
-                "gt_base_pos": gt.base_pos_m,
-                "gt_base_quat_wxyz": gt.base_quat_wxyz,
-                "gt_base_vel": gt.base_vel,
-                "gt_contact": gt.contact,
-                "phase": phase,
-                "stage": 0,
-                "payload_kg": scen.payload_kg,
-                "force_intent": force_intent,
-                "steer_q": s.steer_q,
-                "arm_q_des": jc.arm_q_des,
-                "gt_arm_q": sim.data.qpos[sim.arm_qadr],
-            }
+            stream_row(s, sim, wbc, jc, gt, cmd.base_vel_cmd, phase, 0, scen.payload_kg, force_intent, episode)
         )
         if renderer is not None and k >= len(frame_ticks) * ticks_per_frame:
             frame_ticks.append(k)

@@ -18,7 +18,7 @@ from fwbc.robot.interface import ProprioSample
 from fwbc.sim.mjcf_objects import payload_xml, wall_xml
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD, SimRobot
 
-SCENARIOS = ("stand", "drive", "push", "payload", "excite", "wall")
+SCENARIOS = ("stand", "drive", "push", "payload", "excite", "wall", "touch")
 
 
 @dataclass
@@ -184,6 +184,54 @@ class Wall(Scenario):
         return cmd, phase, f_b
 
 
+class Touch(Scenario):
+    """Brief touch events: the hand taps a wall in front of the standing robot at varied heights,
+    lateral offsets, pressing forces (2–15 N) and durations (0.15–0.6 s)."""
+
+    name = "touch"
+    period_s = 2.0
+
+    def world_xml(self) -> str:
+        self.wall_x = 0.52 + 0.12
+        return wall_xml(self.wall_x)
+
+    def setup(self, sim, wbc, rng):
+        super().setup(sim, wbc, rng)
+        n = int(self.p.seconds / self.period_s) + 1
+        self.events = [
+            dict(
+                y=rng.uniform(-0.12, 0.12), z=rng.uniform(0.08, 0.28), f=rng.uniform(2, 15), hold=rng.uniform(0.15, 0.6)
+            )
+            for _ in range(n)
+        ]
+        self.contact_t: float | None = None
+
+    def command(self, t, s, sim, wbc):
+        i = int(t / self.period_s)
+        ev = self.events[min(i, len(self.events) - 1)]
+        tc = t - i * self.period_s
+        wall_b = self.wall_x - sim.data.qpos[sim.base_qadr]
+        phase, f_b = "free", np.zeros(3)
+        x = wall_b - 0.12
+        touching = sim.ground_truth().contact
+        if tc < 0.3:
+            self.contact_t = None
+        elif self.contact_t is None:
+            x = min(wall_b - 0.12 + 0.25 * (tc - 0.3), wall_b + 0.01)
+            if touching:
+                self.contact_t = t
+        if self.contact_t is not None:
+            if t - self.contact_t < ev["hold"]:
+                x, f_b, phase = wall_b + 0.002, np.array([ev["f"], 0.0, 0.0]), "touch"
+            else:
+                x, phase = wall_b - 0.10, "release" if touching else "free"
+        pos = np.array([x, ev["y"], ev["z"]])
+        cmd = WBCCommand(
+            ee_target_body=(pos, np.array([1.0, 0, 0, 0])), arm_tau_ff=wbc.ee_force_to_torque(s.arm_q, f_b)
+        )
+        return cmd, phase, f_b
+
+
 def place_payload_in_gripper(sim: SimRobot) -> None:
     """Put the payload body between the fingers and close them on it (no initial penetration)."""
     m, d = sim.model, sim.data
@@ -199,7 +247,7 @@ def place_payload_in_gripper(sim: SimRobot) -> None:
     mujoco.mj_forward(m, d)
 
 
-SCENARIO_CLASSES = {c.name: c for c in (Stand, Drive, Push, Payload, Excite, Wall)}
+SCENARIO_CLASSES = {c.name: c for c in (Stand, Drive, Push, Payload, Excite, Wall, Touch)}
 
 
 def make_scenario(name: str, params: ScenarioParams) -> Scenario:

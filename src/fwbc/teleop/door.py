@@ -69,8 +69,9 @@ class DoorOperator(Operator):
             if self.elapsed(t) > (1.5 if st == "pregrasp" else 1.6):
                 self.goto("reach" if st == "pregrasp" else "close", t)
             touch = sim.ground_truth().contact
-            return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=OPEN,
-                               phase="touch" if touch else "free")
+            return self.output(
+                sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=OPEN, phase="touch" if touch else "free"
+            )
         if st == "close":
             pos, quat, _ = self._ee(sim, 0.0, 0.0)
             if self.elapsed(t) > 0.8:
@@ -89,13 +90,13 @@ class DoorOperator(Operator):
             door_cmd = min(door_now + 0.12, self.release_door_rad + 0.05)
             pos, quat, normal_b = self._ee(sim, door_cmd, self.press_rad)
             g = task.handle_point_world(self.grasp_along_bar_m, self.press_rad, door_now)
-            u, _ = self.drive_to(sim, np.array([min(g[0] - self.standoff_m, task.wall_x - 0.2), g[1]]), 0.0,
-                                 gain=1.0)
+            u, _ = self.drive_to(sim, np.array([min(g[0] - self.standoff_m, task.wall_x - 0.2), g[1]]), 0.0, gain=1.0)
             force = self.push_force_n * min(1.0, self.elapsed(t) / 0.5) * normal_b
             if door_now > self.release_door_rad:
                 self.goto("release", t)
-            return self.output(sim, s, u, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, force_b=force,
-                               phase="contact-hold")
+            return self.output(
+                sim, s, u, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, force_b=force, phase="contact-hold"
+            )
         if st == "release":
             door = task.door_angle()
             back = 0.08 * min(1.0, self.elapsed(t) / 0.6)

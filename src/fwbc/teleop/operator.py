@@ -34,12 +34,14 @@ def quat_about_x(angle: float) -> np.ndarray:
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
-    return np.array([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
 
 
 @dataclass
@@ -102,9 +104,19 @@ class Operator:
     def command(self, t: float, s: ProprioSample, sim: SimRobot) -> OperatorOutput:
         raise NotImplementedError
 
-    def output(self, sim: SimRobot, s: ProprioSample, base_nom: np.ndarray, ee_pos_b=None, ee_quat_b=None,
-               arm_q=None, gripper: float = 0.04, force_b: np.ndarray | None = None, phase: str = "free",
-               support: bool = True) -> OperatorOutput:
+    def output(
+        self,
+        sim: SimRobot,
+        s: ProprioSample,
+        base_nom: np.ndarray,
+        ee_pos_b=None,
+        ee_quat_b=None,
+        arm_q=None,
+        gripper: float = 0.04,
+        force_b: np.ndarray | None = None,
+        phase: str = "free",
+        support: bool = True,
+    ) -> OperatorOutput:
         f = np.zeros(3) if force_b is None else np.asarray(force_b, float)
         tau_ff = self.wbc.ee_force_to_torque(s.arm_q, f)
         # a human operator's hand moves smoothly: rate-limit the targets (and start from where the arm is)
@@ -128,8 +140,9 @@ class Operator:
         u_exec = base_nom + (self.body_support(sim) if support else 0.0)
         cmd = WBCCommand(
             base_vel_cmd=u_exec,
-            ee_target_body=None if ee_pos_b is None else (np.asarray(ee_pos_b, float),
-                                                          QUAT_IDENTITY if ee_quat_b is None else ee_quat_b),
+            ee_target_body=None
+            if ee_pos_b is None
+            else (np.asarray(ee_pos_b, float), QUAT_IDENTITY if ee_quat_b is None else ee_quat_b),
             arm_q_target=arm_q,
             arm_tau_ff=tau_ff,
             gripper_q_target=gripper,

@@ -64,21 +64,38 @@ class WipeOperator(Operator):
             x = er[0] - 0.12 + a * (0.12 + self.grasp_offset_m)
             if self.elapsed(t) > (1.5 if st == "pregrasp" else 1.6):
                 self.goto("reach" if st == "pregrasp" else "close", t)
-            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [x, ey if st == "pregrasp" else er[1],
-                                                                                  grasp_z]), gripper=OPEN)
+            return self.output(
+                sim,
+                s,
+                zero,
+                ee_pos_b=self.ee_world_to_body(sim, [x, ey if st == "pregrasp" else er[1], grasp_z]),
+                gripper=OPEN,
+            )
         if st == "close":
             if not hasattr(self, "grip_xy"):
                 self.grip_xy = np.array([er[0] + self.grasp_offset_m, er[1]])
             if self.elapsed(t) > 0.8:
                 self.goto("lift", t)
-            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [*self.grip_xy, grasp_z]),
-                               gripper=CLOSED, phase="contact-hold")
+            return self.output(
+                sim,
+                s,
+                zero,
+                ee_pos_b=self.ee_world_to_body(sim, [*self.grip_xy, grasp_z]),
+                gripper=CLOSED,
+                phase="contact-hold",
+            )
         if st == "lift":
             z = grasp_z + 0.08 * min(1.0, self.elapsed(t) / 1.0)
             if self.elapsed(t) > 1.2:
                 self.goto("to_board", t)
-            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [*self.grip_xy, z]), gripper=CLOSED,
-                               phase="contact-hold")
+            return self.output(
+                sim,
+                s,
+                zero,
+                ee_pos_b=self.ee_world_to_body(sim, [*self.grip_xy, z]),
+                gripper=CLOSED,
+                phase="contact-hold",
+            )
         if st == "to_board":
             box = boxes[self.box_i]
             yc, zc = (box[0] + box[1]) / 2, (box[2] + box[3]) / 2
@@ -101,8 +118,15 @@ class WipeOperator(Operator):
                 self.seg_start = t
                 self.goto("wipe", t)
             touch = sim.ground_truth().contact
-            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [x, y, z]), gripper=CLOSED,
-                               force_b=f, phase="transition" if touch else "contact-hold")
+            return self.output(
+                sim,
+                s,
+                zero,
+                ee_pos_b=self.ee_world_to_body(sim, [x, y, z]),
+                gripper=CLOSED,
+                force_b=f,
+                phase="transition" if touch else "contact-hold",
+            )
         if st == "wipe":
             p0, p1 = self.path[0], self.path[1]
             seg = p1 - p0
@@ -116,8 +140,15 @@ class WipeOperator(Operator):
                 self.goto("wipe", t)
                 if len(self.path) < 2:
                     self.goto("lift_off", t)
-            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [contact_x, y, z]), gripper=CLOSED,
-                               force_b=f, phase="contact-hold")
+            return self.output(
+                sim,
+                s,
+                zero,
+                ee_pos_b=self.ee_world_to_body(sim, [contact_x, y, z]),
+                gripper=CLOSED,
+                force_b=f,
+                phase="contact-hold",
+            )
         if st == "lift_off":
             box = boxes[self.box_i]
             zc = (box[2] + box[3]) / 2
@@ -132,8 +163,14 @@ class WipeOperator(Operator):
                     self.goto("to_table" if done else "to_board", t)
                 else:
                     self.goto("to_board", t)
-            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [contact_x - 0.08 * a, y, zc]),
-                               gripper=CLOSED, phase="release")
+            return self.output(
+                sim,
+                s,
+                zero,
+                ee_pos_b=self.ee_world_to_body(sim, [contact_x - 0.08 * a, y, zc]),
+                gripper=CLOSED,
+                phase="release",
+            )
         if st == "to_table":
             pos = base_pose(sim)[0]
             goal = pick_base
@@ -148,20 +185,36 @@ class WipeOperator(Operator):
             z = grasp_z + 0.08 - 0.078 * min(1.0, self.elapsed(t) / 1.2)
             if self.elapsed(t) > 1.5:
                 self.goto("release", t)
-            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [ex + self.grasp_offset_m, ey, z]),
-                               gripper=CLOSED, phase="contact-hold")
+            return self.output(
+                sim,
+                s,
+                zero,
+                ee_pos_b=self.ee_world_to_body(sim, [ex + self.grasp_offset_m, ey, z]),
+                gripper=CLOSED,
+                phase="contact-hold",
+            )
         if st == "release":
             if self.elapsed(t) > 0.8:
                 self.goto("retreat", t)
-            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(sim, [ex + self.grasp_offset_m, ey,
-                                                                                  grasp_z + 0.002]),
-                               gripper=OPEN, phase="release")
+            return self.output(
+                sim,
+                s,
+                zero,
+                ee_pos_b=self.ee_world_to_body(sim, [ex + self.grasp_offset_m, ey, grasp_z + 0.002]),
+                gripper=OPEN,
+                phase="release",
+            )
         if st == "retreat":
             a = min(1.0, self.elapsed(t) / 1.0)
             if self.elapsed(t) > 1.2:
                 self.goto("leave", t)
-            return self.output(sim, s, zero, ee_pos_b=self.ee_world_to_body(
-                sim, [ex + self.grasp_offset_m - 0.15 * a, ey, grasp_z + 0.05 * a]), gripper=OPEN)
+            return self.output(
+                sim,
+                s,
+                zero,
+                ee_pos_b=self.ee_world_to_body(sim, [ex + self.grasp_offset_m - 0.15 * a, ey, grasp_z + 0.05 * a]),
+                gripper=OPEN,
+            )
         u = np.array([-0.3, 0.0, 0.0]) if self.elapsed(t) < 1.5 else zero
         if self.elapsed(t) > 2.0:
             self.done = True

@@ -108,8 +108,9 @@ class Door(Task):
         """World point on the handle bar at `along_bar_m` from the pivot, for given angles."""
         lever = self.lever_angle() if lever_rad is None else lever_rad
         door = self.door_angle() if door_rad is None else door_rad
-        piv = np.array([-0.015 - self.handle_standoff_m, -self.leaf_width_m + self.handle_pivot_from_edge_m,
-                        self.handle_height_m])
+        piv = np.array(
+            [-0.015 - self.handle_standoff_m, -self.leaf_width_m + self.handle_pivot_from_edge_m, self.handle_height_m]
+        )
         local = piv + np.array([0.0, along_bar_m * np.cos(lever), -along_bar_m * np.sin(lever)])
         c, s = np.cos(door), np.sin(door)
         rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
@@ -130,16 +131,22 @@ class Door(Task):
         base = sim.data.xpos[1]
         yaw = yaw_of(sim.data.xmat[1].reshape(3, 3))
         speed = float(np.linalg.norm(sim.data.qvel[0:2]))
-        near = (0 < self.wall_x - base[0] < self.approach_dist_m and abs(base[1] - self.handle_point_world(0.06)[1])
-                < self.approach_y_m and abs(yaw) < 0.3 and speed < 0.05)
+        near = (
+            0 < self.wall_x - base[0] < self.approach_dist_m
+            and abs(base[1] - self.handle_point_world(0.06)[1]) < self.approach_y_m
+            and abs(yaw) < 0.3
+            and speed < 0.05
+        )
         held = grasped(sim, self.handle_geoms)
-        return np.array([
-            near,
-            held,
-            held and self.lever_angle() > self.latch_release_rad and not self.latched(),
-            self.door_angle() > self.push_angle_rad,
-            base[0] > self.wall_x + self.wall_thickness_m + self.cross_margin_m,
-        ])
+        return np.array(
+            [
+                near,
+                held,
+                held and self.lever_angle() > self.latch_release_rad and not self.latched(),
+                self.door_angle() > self.push_angle_rad,
+                base[0] > self.wall_x + self.wall_thickness_m + self.cross_margin_m,
+            ]
+        )
 
     def metrics(self) -> dict:
         return {"door_angle_rad": self.door_angle()}

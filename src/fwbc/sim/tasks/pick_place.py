@@ -74,10 +74,12 @@ class PickPlace(Task):
         lifted = bottom > self.table_top_m + self.lifted_m
         resting = abs(bottom - self.table_top_m) < self.resting_tol_m and self.bottle_up_cos() > self.upright_cos
         ee = sim.data.site_xpos[sim.ee_site]
-        return np.array([
-            self.reach_x_m[0] < p_b[0] < self.reach_x_m[1] and abs(p_b[1]) < self.reach_y_m and base_speed < 0.05,
-            held and lifted,
-            held and lifted and on_spot,
-            resting and on_spot and not any_finger_touch(sim, self.bottle_geoms),
-            resting and on_spot and np.linalg.norm(ee - p) > self.leave_dist_m,
-        ])
+        return np.array(
+            [
+                self.reach_x_m[0] < p_b[0] < self.reach_x_m[1] and abs(p_b[1]) < self.reach_y_m and base_speed < 0.05,
+                held and lifted,
+                held and lifted and on_spot,
+                resting and on_spot and not any_finger_touch(sim, self.bottle_geoms),
+                resting and on_spot and np.linalg.norm(ee - p) > self.leave_dist_m,
+            ]
+        )

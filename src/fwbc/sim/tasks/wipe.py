@@ -58,8 +58,10 @@ class Wipe(Task):
     # ---- board grid: cell (i, j) covers y ∈ y0 + [i, i+1]·CELL, z ∈ z0 + [j, j+1]·CELL
     @property
     def grid_shape(self) -> tuple[int, int]:
-        return (round((self.board_y_m[1] - self.board_y_m[0]) / CELL_M),
-                round((self.board_z_m[1] - self.board_z_m[0]) / CELL_M))
+        return (
+            round((self.board_y_m[1] - self.board_y_m[0]) / CELL_M),
+            round((self.board_z_m[1] - self.board_z_m[0]) / CELL_M),
+        )
 
     def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
         ny, nz = self.grid_shape
@@ -100,8 +102,14 @@ class Wipe(Task):
         boxes = []
         for sl in ndimage.find_objects(labels):
             iy, iz = sl
-            boxes.append((y[iy.start] - CELL_M / 2 - margin_m, y[iy.stop - 1] + CELL_M / 2 + margin_m,
-                          z[iz.start] - CELL_M / 2 - margin_m, z[iz.stop - 1] + CELL_M / 2 + margin_m))
+            boxes.append(
+                (
+                    y[iy.start] - CELL_M / 2 - margin_m,
+                    y[iy.stop - 1] + CELL_M / 2 + margin_m,
+                    z[iz.start] - CELL_M / 2 - margin_m,
+                    z[iz.stop - 1] + CELL_M / 2 + margin_m,
+                )
+            )
         return boxes
 
     def world_xml(self) -> str:
@@ -119,9 +127,11 @@ class Wipe(Task):
             for b in range(0, len(zs), k):
                 if self.dirt0[a : a + k, b : b + k].any():
                     cy, cz = ys[a : a + k].mean(), zs[b : b + k].mean()
-                    vis.append(f'<geom name="stain_{a}_{b}" type="box" pos="{bx - 0.0006:.4f} {cy:.4f} {cz:.4f}" '
-                               f'size="0.0005 {VIS_CELL_M / 2} {VIS_CELL_M / 2}" contype="0" conaffinity="0" '
-                               f'rgba="0.15 0.15 0.45 1"/>')
+                    vis.append(
+                        f'<geom name="stain_{a}_{b}" type="box" pos="{bx - 0.0006:.4f} {cy:.4f} {cz:.4f}" '
+                        f'size="0.0005 {VIS_CELL_M / 2} {VIS_CELL_M / 2}" contype="0" conaffinity="0" '
+                        f'rgba="0.15 0.15 0.45 1"/>'
+                    )
         self._vis_cells = [(v.split('"')[1]) for v in vis]
         return f"""
     <geom name="board" type="box" pos="{bx + 0.01} {(y0 + y1) / 2} {(z0 + z1) / 2}" size="0.01 {(y1 - y0) / 2} {(z1 - z0) / 2}" {WORLD_GEOM} friction="0.3 0.005 0.0001" rgba="0.97 0.97 0.97 1"/>
@@ -202,13 +212,15 @@ class Wipe(Task):
         resting = abs(bottom - self.table_top_m) < self.resting_tol_m
         home = np.linalg.norm(p[:2] - self.eraser_xy0) < self.place_tol_m
         ee = sim.data.site_xpos[sim.ee_site]
-        return np.array([
-            self.reach_x_m[0] < p_b[0] < self.reach_x_m[1] and abs(p_b[1]) < self.reach_y_m and speed < 0.05,
-            held and bottom > self.table_top_m + self.lifted_m,
-            self.cleaned_fraction() >= self.clean_goal,
-            resting and home and not any_finger_touch(sim, self.eraser_geoms),
-            resting and home and np.linalg.norm(ee - p) > self.leave_dist_m,
-        ])
+        return np.array(
+            [
+                self.reach_x_m[0] < p_b[0] < self.reach_x_m[1] and abs(p_b[1]) < self.reach_y_m and speed < 0.05,
+                held and bottom > self.table_top_m + self.lifted_m,
+                self.cleaned_fraction() >= self.clean_goal,
+                resting and home and not any_finger_touch(sim, self.eraser_geoms),
+                resting and home and np.linalg.norm(ee - p) > self.leave_dist_m,
+            ]
+        )
 
     def metrics(self) -> dict:
         return {"cleaned_fraction": self.cleaned_fraction(), "stain_family": self.stain_family}

@@ -1,0 +1,123 @@
+"""WL&Arm-Sim collection: LeRobot round trip with frame/stream alignment, crash safety and resume,
+clear errors for damaged files, the paper's mix, and force intent kept out of model inputs."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from fwbc.data.collect import (
+    ACTION_NAMES,
+    METADATA_ONLY_COLUMNS,
+    PAPER_MIX,
+    STATE_NAMES,
+    DatasetFileError,
+    collect,
+    dataset_info,
+    lerobot_features,
+    plan_episodes,
+    read_manifest,
+)
+from fwbc.data.stream import StreamFileError, read_stream
+from fwbc.interaction import contact_descriptor_batch
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("wlarm")
+    collect(out, task="calib", episodes=1, seed=5, cameras=True, image_px=48, progress=False)
+    return out
+
+
+def test_lerobot_roundtrip_and_frame_stream_alignment(dataset):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("fwbc/wlarm_sim", root=dataset / "lerobot")
+    row = read_manifest(dataset)[0]
+    st = read_stream(dataset / row["stream"])
+    assert ds.meta.fps == 15 and len(ds) == row["n_frames"] > 150
+    d_gt, _ = contact_descriptor_batch(st["gt_tau_ext"])
+    for j in (0, 7, len(ds) // 2, len(ds) - 1):
+        fr = ds[j]
+        tick = int(fr["stream_tick"])
+        assert tick == int(np.floor(j * 200 / 15 + 1e-9)) or tick == int(np.ceil(j * 200 / 15 - 1e-9))
+        assert abs(float(fr["stream_t_s"]) - st["t_s"][tick]) < 1e-4
+        assert abs(st["t_s"][tick] - j / 15) <= 1 / 200 + 1e-9  # latest tick not after the frame time
+        np.testing.assert_allclose(fr["observation.state"][:6].numpy(), st["arm_q"][tick], atol=1e-6)
+        np.testing.assert_allclose(fr["action"][:6].numpy(), st["arm_q_des"][tick], atol=1e-5)
+        np.testing.assert_allclose(fr["action"][7:10].numpy(), st["base_cmd_nom"][tick], atol=1e-6)
+        hist, mask = fr["observation.interaction_gt"].numpy(), fr["observation.interaction_gt_mask"].numpy()
+        if mask[-1]:  # the newest sample of the causal window is this tick's descriptor
+            np.testing.assert_allclose(hist[-1], d_gt[tick], rtol=1e-4, atol=1e-5)
+        assert fr["observation.images.hand"].shape == (3, 48, 48)
+        assert fr["task"] == "hold the 0.36 kg payload" or fr["task"] == "hold the 0.72 kg payload"
+    assert st["payload_kg"][0] in (0.36, 0.72)
+
+
+def test_force_intent_is_never_a_model_input():
+    model_inputs = [k for k in lerobot_features(96) if k.startswith("observation.")]  # what a policy reads
+    names = set(STATE_NAMES) | set(ACTION_NAMES) | set(model_inputs)
+    for col in METADATA_ONLY_COLUMNS:
+        assert not any(col in n for n in names), col
+
+
+def test_info_and_damaged_files(dataset, tmp_path):
+    info = dataset_info(dataset)
+    assert info["episodes"] == 1 and info["lerobot"] and info["composition"] == {"calib": 1.0}
+    import shutil
+
+    broken = tmp_path / "broken"
+    shutil.copytree(dataset, broken)
+    frames = broken / read_manifest(broken)[0]["frames"]
+    frames.write_bytes(frames.read_bytes()[:1000])
+    with pytest.raises(DatasetFileError, match=frames.name):
+        dataset_info(broken)
+    stream = broken / read_manifest(broken)[0]["stream"]
+    stream.write_bytes(stream.read_bytes()[:500])
+    with pytest.raises(StreamFileError, match=stream.name):
+        dataset_info(broken)
+    (broken / "manifest.jsonl").write_text('{"episode": 0, "task"')
+    with pytest.raises(DatasetFileError, match="manifest.jsonl"):
+        read_manifest(broken)
+
+
+def test_killed_collection_keeps_finished_episodes_and_resumes(tmp_path):
+    out = tmp_path / "ds"
+    cmd = [sys.executable, "-m", "fwbc.cli", "collect", "--task", "touch", "--episodes", "2", "--seed", "1",
+           "--out", str(out), "--no-cameras", "--no-lerobot"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    manifest = out / "manifest.jsonl"
+    deadline = time.time() + 240
+    while time.time() < deadline and not (manifest.exists() and manifest.read_text().count("\n") >= 1):
+        time.sleep(0.2)
+    time.sleep(0.5)  # now inside the second episode
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    rows = read_manifest(out)
+    assert len(rows) == 1
+    first = (out / rows[0]["stream"]).read_bytes()
+    assert len(read_stream(out / rows[0]["stream"])["t_s"]) == rows[0]["n_ticks"]
+    with pytest.raises(ValueError, match="--resume"):
+        collect(out, task="touch", episodes=2, seed=1, cameras=False, export=False, progress=False)
+    rows = collect(out, task="touch", episodes=2, seed=1, cameras=False, export=False, resume=True, progress=False)
+    assert [r["episode"] for r in rows] == [0, 1]
+    assert (out / rows[0]["stream"]).read_bytes() == first  # the finished episode was not touched
+    assert not list(out.glob("*/*.tmp*"))
+    with pytest.raises(ValueError, match="different settings"):
+        collect(out, task="touch", episodes=3, seed=1, cameras=False, export=False, resume=True, progress=False)
+
+
+def test_paper_mix_composition():
+    plan = plan_episodes(None, "paper", 200, seed=0)
+    assert len(plan) == 200 and len({p[2] for p in plan}) == 200  # distinct seeds
+    counts = {k: sum(p[1] == k for p in plan) for k in PAPER_MIX}
+    for k, share in PAPER_MIX.items():
+        assert abs(counts[k] - share * 200) <= 1
+    assert plan == plan_episodes(None, "paper", 200, seed=0)  # deterministic, so resume re-derives it
+    with pytest.raises(ValueError):
+        plan_episodes("dance", None, 3, 0)

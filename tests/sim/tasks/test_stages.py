@@ -1,0 +1,112 @@
+"""Each task's five stage conditions turn on and off in a real operator episode, the latched stage
+climbs 0 → 5 in order, and the task physics (latch, closer, dirt removal) behave as documented."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from fwbc.control.wbc import WBC
+from fwbc.data.collect import make_task
+from fwbc.sim.robot_sim import SimRobot
+from fwbc.sim.tasks.base import StageTracker
+
+
+def run_operator(name: str, seed: int = 3):
+    task, op_cls = make_task(name, seed, 0)
+    sim = SimRobot(world_xml=task.world_xml(), equality_xml=task.equality_xml())
+    wbc = WBC()
+    s = sim.reset(seed=seed, base_xy_yaw=task.base_start())
+    task.setup(sim)
+    op = op_cls(task, wbc)
+    tracker, conds, stages = StageTracker(), [], []
+    for _ in range(int(task.max_seconds * 200)):
+        out = op.command(s.t_s, s, sim)
+        sim.write(wbc.step(s, out.cmd))
+        task.step_physics(sim)
+        s = sim.step()
+        c = task.stage_conditions(sim)
+        conds.append(c)
+        stages.append(tracker.update(c))
+        if op.done:
+            break
+    return np.array(conds), np.array(stages), task, sim
+
+
+@pytest.mark.parametrize("name", ["pick_place", "door", "wipe"])
+def test_stages_turn_on_and_off_and_latch_in_order(name):
+    conds, stages, task, _ = run_operator(name)
+    assert stages[-1] == 5, f"{name}: operator reached only stage {stages[-1]}"
+    assert np.all(np.diff(stages) >= 0)
+    for k in range(5):
+        assert conds[:, k].any() and (~conds[:, k]).any(), f"{name}: stage {task.stage_names[k]} never toggles"
+        first = np.argmax(stages > k)
+        assert conds[first, k]  # a stage completes on a tick where its condition holds
+        if k > 0:
+            assert stages[first - 1] == k  # ... and only after the previous one
+
+
+def test_door_latch_and_closer():
+    task, _ = make_task("door", 0, 0)
+    sim = SimRobot(world_xml=task.world_xml(), equality_xml=task.equality_xml())
+    sim.reset(seed=0, base_xy_yaw=task.base_start())
+    task.setup(sim)
+    d = sim.data
+    assert task.latched()
+    d.qpos[task.lever_q] = task.latch_release_rad + 0.05
+    task.step_physics(sim)
+    assert not task.latched()
+    d.qpos[task.lever_q] = 0.0
+    d.qpos[task.hinge_q] = 0.5
+    task.step_physics(sim)
+    assert not task.latched()  # open door: the latch cannot engage
+    mujoco.mj_forward(sim.model, d)
+    radius = np.linalg.norm(task.handle_point_world(0.07)[:2] - task.hinge_xy)
+    handle_force = -d.qfrc_passive[task.hinge_d] / radius
+    assert 35.0 < handle_force < 60.0  # ≈ 50 N at the handle
+    d.qpos[task.hinge_q] = 0.0
+    task.step_physics(sim)
+    assert task.latched()  # closed with the handle up: re-latched
+    d.qvel[task.hinge_d] = -0.5
+    task.step_physics(sim)
+    assert d.qfrc_applied[task.hinge_d] > 0  # back-check resists closing
+    d.qvel[task.hinge_d] = 0.5
+    task.step_physics(sim)
+    assert d.qfrc_applied[task.hinge_d] == 0  # ... not opening
+
+
+def test_wiping_needs_force_and_sliding():
+    task, _ = make_task("wipe", 0, 0)
+    sim = SimRobot(world_xml=task.world_xml())
+    sim.reset(seed=0, base_xy_yaw=(-1.0, -1.0, 0.0))  # robot out of the way
+    task.setup(sim)
+    m, d = sim.model, sim.data
+    qa = m.jnt_qposadr[m.joint("eraser_free").id]
+    da = m.jnt_dofadr[m.joint("eraser_free").id]
+    y, z = task.cell_centres()
+    iy, iz = np.argwhere(task.dirt0 > 0)[0]
+    hx = task.eraser_half_m[0]
+
+    def press(force_n, vy, ticks=40):
+        before = task.dirt.sum()
+        d.qpos[qa : qa + 7] = [task.board_x - hx + 0.0005, y[iy], z[iz], 1, 0, 0, 0]
+        for _ in range(ticks):
+            d.qvel[da : da + 6] = [0, vy, 0, 0, 0, 0]
+            d.xfrc_applied[task.eraser_body] = [force_n, 0, m.body_mass[task.eraser_body] * 9.81, 0, 0, 0]
+            mujoco.mj_step(m, d, nstep=5)
+            task.step_physics(sim)
+        return before - task.dirt.sum()
+
+    assert press(20.0, 0.0) == 0.0  # pressing without sliding
+    assert press(2.0, 0.1) == 0.0  # sliding below the force threshold
+    assert press(20.0, 0.1) > 0.5  # both: dirt comes off
+    assert 0 < task.cleaned_fraction() < 1
+
+
+def test_stain_families_and_eval_ratio():
+    from fwbc.sim.tasks.base import TaskParams
+    from fwbc.sim.tasks.wipe import Wipe
+
+    fams = [Wipe(TaskParams(seed=s, variant="eval")).stain_family for s in range(300)]
+    assert 0.25 < fams.count("id") / len(fams) < 0.42  # 1:2 in evaluation
+    with pytest.raises(ValueError, match="variant"):
+        Wipe(TaskParams(seed=0, variant="bogus"))
