@@ -48,6 +48,7 @@ EXTENSION_COLUMNS: dict[str, tuple[int, pa.DataType]] = {
     "steer_q": (4, pa.float64()),
     "arm_q_des": (6, pa.float64()),
     "gt_arm_q": (6, pa.float64()),
+    "oracle_tau_free_meas": (6, pa.float64()),  # sim-only: noise-free reading of the free dynamics
 }
 STREAM_COLUMNS = {**REQUIRED_COLUMNS, **EXTENSION_COLUMNS}
 

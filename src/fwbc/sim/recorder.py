@@ -74,6 +74,7 @@ def stream_row(
         "steer_q": s.steer_q,
         "arm_q_des": jc.arm_q_des,
         "gt_arm_q": sim.data.qpos[sim.arm_qadr],
+        "oracle_tau_free_meas": sim.oracle_tau_free_meas(gt.tau_ext_nm),
     }
 
 

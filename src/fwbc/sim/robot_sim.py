@@ -141,6 +141,7 @@ class SimRobot:
         self._delay: deque[ProprioSample] = deque(maxlen=cfg.sensors.latency_ticks + 1)
         self._tau_cmd = np.zeros(18)
         self._ripple_now = np.zeros(18)
+        self._tau_current_arm = np.zeros(6)
         self.write(self.hold_command())
         return self._observe()
 
@@ -244,6 +245,7 @@ class SimRobot:
         tau_current = tau_motor - self._ripple_now  # ripple is cogging: torque without current
         noise_sd = mc.tau_noise_frac * np.abs(tau_current) + mc.tau_noise_floor_nm
         tau_meas = self.tau_gain * tau_current + self.tau_offset + z[0:18] * noise_sd
+        self._tau_current_arm = tau_current[:6]  # for the sim-only oracle (`oracle_tau_free_meas`)
         self.gyro_bias += self._gyro_walk_sd * z[18:21]
         self.acc_bias += self._acc_walk_sd * z[21:24]
         # orientation-filter error: a small random rotation (first order, the angles are mrad)
@@ -274,6 +276,14 @@ class SimRobot:
             imu_gyro=sd[self.s_gyro] + self.gyro_bias + sc.gyro_noise_sd_rps * z[49:52],
             imu_acc=sd[self.s_acc] + self.acc_bias + sc.acc_noise_sd_mps2 * z[52:55],
         )
+
+    def oracle_tau_free_meas(self, gt_tau_ext_nm: np.ndarray) -> np.ndarray:
+        """Sim-only: the noise-free current reading the same motion would give without external load.
+
+        The motor torque plus the external joint torque is what the free dynamics (with friction)
+        demand for this motion; passed through the sensor model without its random noise. The
+        oracle estimate is this minus `arm_tau_meas`: the physical limit set by sensor noise."""
+        return self.tau_gain[:6] * (self._tau_current_arm + gt_tau_ext_nm) + self.tau_offset[:6]
 
     def ground_truth(self) -> GroundTruth:
         """Sim-only: the true external load on the arm and the true base state."""

@@ -1,0 +1,334 @@
+"""HSR-Force: history–state residual force estimation (paper §Sensorless Interaction Estimation).
+
+Two small LSTM experts run at 200 Hz and predict the free-motion torque τ̂_free of the six arm
+joints: the history expert from the torque-and-motion history, the state expert from motion and
+posture only (features.py). A fixed gate on the state residual r = τ_meas − τ̂_free,state blends them:
+α = G_fixed(‖r‖) = smoothstep((‖r‖ − r_lo) / (r_hi − r_lo)), r_lo = the 95th percentile of ‖r‖ on
+held-out free motion, r_hi = 2.5 r_lo. τ̂_free = (1 − α) τ̂_hist + α τ̂_state.
+
+Sign: `tau_ext` is returned in the ground-truth convention (the torque the environment exerts on
+the joints, `gt_tau_ext`): tau_ext = τ̂_free − τ_meas. The paper's raw residual τ_meas − τ̂_free is
+its negative (the motor pushing back); the descriptor s = ‖·‖ is the same for both.
+
+The experts are stateful LSTMs over the episode (reset at its start). They are trained on random
+chunks with a burn-in (the first `burn_in_ticks` of a chunk only warm the state), with the loss on
+free-motion frames only. Streaming (`step`) runs one LSTM cell step per tick in NumPy (~tens of µs);
+the batch form (`run`) runs PyTorch's LSTM over the whole episode; a test proves they agree.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+from torch import nn
+from tqdm import tqdm
+
+from fwbc.estimation.features import HIST_DIM, STATE_DIM, features_from_sample, features_from_stream, free_motion_mask
+from fwbc.robot.interface import ProprioSample
+
+ROBOT_ID = "fwbc_m20_arm_sim"
+
+
+@dataclass(frozen=True)
+class HSRForceConfig:
+    hidden: int = 48
+    chunk_ticks: int = 300
+    burn_in_ticks: int = 100
+    batch: int = 32
+    steps: int = 1200
+    lr: float = 2e-3
+    seed: int = 0
+    gate_quantile: float = 0.95
+    gate_hi_factor: float = 2.5
+    robot: str = ROBOT_ID
+    hist_dim: int = HIST_DIM
+    state_dim: int = STATE_DIM
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is missing, incomplete, or for another robot / feature layout."""
+
+
+class Expert(nn.Module):
+    def __init__(self, in_dim: int, hidden: int):
+        super().__init__()
+        self.lstm = nn.LSTM(in_dim, hidden, batch_first=True)
+        self.head = nn.Linear(hidden, 6)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.lstm(x)[0])
+
+
+class HSRForceNet(nn.Module):
+    """Both experts with their normalisation (buffers, saved in the checkpoint) and gate thresholds."""
+
+    def __init__(self, cfg: HSRForceConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.hist = Expert(cfg.hist_dim, cfg.hidden)
+        self.state = Expert(cfg.state_dim, cfg.hidden)
+        for name, dim in (("hist", cfg.hist_dim), ("state", cfg.state_dim), ("tau", 6)):
+            self.register_buffer(f"{name}_mean", torch.zeros(dim))
+            self.register_buffer(f"{name}_std", torch.ones(dim))
+        self.register_buffer("gate_r", torch.tensor([1.0, 2.5]))  # r_lo, r_hi (N·m)
+
+    def forward(self, hist: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, T, ·) features → (τ̂_free,hist, τ̂_free,state), each (B, T, 6) in N·m."""
+        th = self.hist((hist - self.hist_mean) / self.hist_std) * self.tau_std + self.tau_mean
+        ts = self.state((state - self.state_mean) / self.state_std) * self.tau_std + self.tau_mean
+        return th, ts
+
+
+def gate(r_norm: np.ndarray | float, r_lo: float, r_hi: float) -> np.ndarray:
+    x = np.clip((np.asarray(r_norm, dtype=np.float64) - r_lo) / max(r_hi - r_lo, 1e-9), 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def combine(tau_meas: np.ndarray, t_hist: np.ndarray, t_state: np.ndarray, r_lo: float, r_hi: float,
+            mode: str = "gate") -> tuple[np.ndarray, np.ndarray]:
+    """(tau_ext (…, 6) in the gt convention, alpha (…)) for mode gate / history / state."""
+    if mode == "gate":
+        alpha = gate(np.linalg.norm(tau_meas - t_state, axis=-1), r_lo, r_hi)
+    elif mode == "history":
+        alpha = np.zeros(tau_meas.shape[:-1])
+    elif mode == "state":
+        alpha = np.ones(tau_meas.shape[:-1])
+    else:
+        raise ValueError(f"unknown mode {mode!r}")
+    t_free = (1 - alpha)[..., None] * t_hist + alpha[..., None] * t_state
+    return t_free - tau_meas, alpha
+
+
+@dataclass
+class EstimatorOutput:
+    tau_ext_nm: np.ndarray  # (6,), gt convention; NaN when invalid
+    alpha: float
+    valid: bool
+
+
+class _LSTMCellNp:
+    """One PyTorch-LSTM step in NumPy (gate order i, f, g, o), for the 200 Hz loop."""
+
+    def __init__(self, lstm: nn.LSTM, head: nn.Linear):
+        self.w_ih = lstm.weight_ih_l0.detach().double().numpy()
+        self.w_hh = lstm.weight_hh_l0.detach().double().numpy()
+        self.b = (lstm.bias_ih_l0 + lstm.bias_hh_l0).detach().double().numpy()
+        self.w_out = head.weight.detach().double().numpy()
+        self.b_out = head.bias.detach().double().numpy()
+        self.n = self.w_hh.shape[1]
+        self.reset()
+
+    def reset(self) -> None:
+        self.h = np.zeros(self.n)
+        self.c = np.zeros(self.n)
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        z = self.w_ih @ x + self.w_hh @ self.h + self.b
+        n = self.n
+        i, f = 1 / (1 + np.exp(-z[:n])), 1 / (1 + np.exp(-z[n : 2 * n]))
+        g, o = np.tanh(z[2 * n : 3 * n]), 1 / (1 + np.exp(-z[3 * n :]))
+        self.c = f * self.c + i * g
+        self.h = o * np.tanh(self.c)
+        return self.w_out @ self.h + self.b_out
+
+
+class HSRForce:
+    """The deployable estimator: `reset()`, `step(sample)` at 200 Hz, `run(stream)` for datasets."""
+
+    name = "hsr_force"
+
+    def __init__(self, net: HSRForceNet, mode: str = "gate"):
+        self.net = net.eval()
+        self.cfg = net.cfg
+        self.mode = mode
+        self.r_lo, self.r_hi = (float(v) for v in net.gate_r)
+        to_np = lambda t: t.detach().double().numpy()  # noqa: E731
+        self._hm, self._hs = to_np(net.hist_mean), to_np(net.hist_std)
+        self._sm, self._ss = to_np(net.state_mean), to_np(net.state_std)
+        self._tm, self._ts = to_np(net.tau_mean), to_np(net.tau_std)
+        self._cell_h = _LSTMCellNp(net.hist.lstm, net.hist.head)
+        self._cell_s = _LSTMCellNp(net.state.lstm, net.state.head)
+        self.reset()
+
+    def reset(self) -> None:
+        self._cell_h.reset()
+        self._cell_s.reset()
+
+    def step(self, s: ProprioSample) -> EstimatorOutput:
+        try:
+            s.validate()
+        except ValueError:
+            return EstimatorOutput(np.full(6, np.nan), float("nan"), False)  # state untouched
+        xh, xs = features_from_sample(s)
+        t_hist = self._cell_h.step((xh - self._hm) / self._hs) * self._ts + self._tm
+        t_state = self._cell_s.step((xs - self._sm) / self._ss) * self._ts + self._tm
+        tau, alpha = combine(np.asarray(s.arm_tau_meas, float), t_hist, t_state, self.r_lo, self.r_hi, self.mode)
+        return EstimatorOutput(tau, float(alpha), True)
+
+    @torch.no_grad()
+    def experts(self, st: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        hist, state = features_from_stream(st)
+        th, ts = self.net(torch.from_numpy(hist)[None].double(), torch.from_numpy(state)[None].double())
+        return th[0].numpy(), ts[0].numpy()
+
+    def run(self, st: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Batch twin of stepping through one episode's stream: tau_ext (T, 6), alpha (T,), valid (T,).
+
+        Rows with non-finite inputs are invalid (NaN outputs) and, as in `step`, do not advance the
+        experts' state."""
+        hist, state = features_from_stream(st)
+        valid = np.all(np.isfinite(hist), axis=1) & np.all(np.isfinite(state), axis=1)
+        sub = {k: v[valid] for k, v in st.items() if isinstance(v, np.ndarray) and len(v) == len(valid)}
+        th, ts = self.experts(sub)
+        tau = np.full((len(valid), 6), np.nan)
+        alpha = np.full(len(valid), np.nan)
+        tau[valid], alpha[valid] = combine(sub["arm_tau_meas"], th, ts, self.r_lo, self.r_hi, self.mode)
+        return {"tau_ext_hat": tau, "alpha": alpha, "valid": valid}
+
+    # ---- checkpoints: config.json + model.safetensors + normalization.json (no pickle)
+    def save(self, path: str | os.PathLike) -> Path:
+        out = Path(path)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps({"estimator": self.name, **asdict(self.cfg)}, indent=2))
+        tensors = {k: v.detach().float().contiguous() for k, v in self.net.state_dict().items()}
+        save_file(tensors, str(out / "model.safetensors"))
+        norm = {k: self.net.state_dict()[k].tolist() for k in self.net.state_dict() if k.endswith(("_mean", "_std"))}
+        norm["gate_r_lo_hi_nm"] = [self.r_lo, self.r_hi]
+        (out / "normalization.json").write_text(json.dumps(norm, indent=2))
+        return out
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, mode: str = "gate") -> HSRForce:
+        p = Path(path)
+        for f in ("config.json", "model.safetensors"):
+            if not (p / f).exists():
+                raise CheckpointError(f"{p}: not an HSR-Force checkpoint (missing {f})")
+        raw = json.loads((p / "config.json").read_text())
+        if raw.pop("estimator", None) != cls.name:
+            raise CheckpointError(f"{p}: checkpoint is not an HSR-Force estimator")
+        cfg = HSRForceConfig(**raw)
+        if cfg.robot != ROBOT_ID or (cfg.hist_dim, cfg.state_dim) != (HIST_DIM, STATE_DIM):
+            raise CheckpointError(f"{p}: checkpoint for robot {cfg.robot!r} with features "
+                                  f"{cfg.hist_dim}/{cfg.state_dim}, this robot is {ROBOT_ID!r} {HIST_DIM}/{STATE_DIM}")
+        net = HSRForceNet(cfg).double()
+        try:
+            state = load_file(str(p / "model.safetensors"))
+        except Exception as e:  # truncated or corrupt file
+            raise CheckpointError(f"{p / 'model.safetensors'}: unreadable ({e})") from e
+        missing, unexpected = net.load_state_dict({k: v.double() for k, v in state.items()}, strict=False)
+        if missing or unexpected:
+            raise CheckpointError(f"{p}: checkpoint keys do not match (missing {missing}, unexpected {unexpected})")
+        return cls(net, mode)
+
+
+# ---- training --------------------------------------------------------------------------------------
+def load_episodes(stream_paths: list[Path]) -> list[dict[str, np.ndarray]]:
+    from fwbc.data.stream import read_stream
+
+    eps = []
+    for p in stream_paths:
+        st = read_stream(p)
+        hist, state = features_from_stream(st)
+        eps.append({"hist": hist, "state": state, "tau": st["arm_tau_meas"].astype(np.float32),
+                    "mask": free_motion_mask(st), "stream": st})
+    return eps
+
+
+def train_hsr_force(train_streams: list[Path], val_streams: list[Path], cfg: HSRForceConfig | None = None,
+                    progress: bool = True) -> HSRForce:
+    cfg = cfg or HSRForceConfig()
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    train = [e for e in load_episodes(train_streams) if len(e["tau"]) >= cfg.chunk_ticks]
+    if not train:
+        raise ValueError(f"no training episode is at least {cfg.chunk_ticks} ticks long")
+    net = HSRForceNet(cfg)
+    free = np.concatenate([e["mask"] for e in train])
+    for name, key in (("hist", "hist"), ("state", "state"), ("tau", "tau")):
+        x = np.concatenate([e[key] for e in train])[free]
+        getattr(net, f"{name}_mean").copy_(torch.from_numpy(x.mean(0)))
+        getattr(net, f"{name}_std").copy_(torch.from_numpy(x.std(0) + 1e-3))
+    opt = torch.optim.Adam([p for p in net.parameters()], lr=cfg.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.steps)
+    weights = np.array([e["mask"].sum() for e in train], float)
+    weights /= weights.sum()
+    bar = tqdm(range(cfg.steps), desc=f"HSR-Force seed {cfg.seed}", disable=not progress, mininterval=2.0)
+    for _ in bar:
+        hb, sb, tb, mb = [], [], [], []
+        for i in rng.choice(len(train), cfg.batch, p=weights):
+            e = train[i]
+            t0 = int(rng.integers(0, len(e["tau"]) - cfg.chunk_ticks + 1))
+            sl = slice(t0, t0 + cfg.chunk_ticks)
+            hb.append(e["hist"][sl])
+            sb.append(e["state"][sl])
+            tb.append(e["tau"][sl])
+            m = e["mask"][sl].copy()
+            m[: cfg.burn_in_ticks] = False
+            mb.append(m)
+        hist, state, tau = (torch.from_numpy(np.stack(x)) for x in (hb, sb, tb))
+        mask = torch.from_numpy(np.stack(mb)).float()[..., None]
+        th, ts = net(hist, state)
+        z = lambda t: (t - net.tau_mean) / net.tau_std  # noqa: E731
+        loss = ((((z(th) - z(tau)) ** 2 + (z(ts) - z(tau)) ** 2) * mask).sum() / mask.sum().clamp_min(1) / 6)
+        opt.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        opt.step()
+        sched.step()
+        bar.set_postfix(loss=f"{loss.item():.4f}")
+    est = HSRForce(net.double())
+    # gate thresholds from free-motion statistics of the validation episodes
+    r = []
+    for e in load_episodes(val_streams) if val_streams else train:
+        _, ts = est.experts(e["stream"])
+        r.append(np.linalg.norm(e["tau"] - ts, axis=1)[e["mask"]])
+    r_lo = float(np.quantile(np.concatenate(r), cfg.gate_quantile))
+    net.gate_r.copy_(torch.tensor([r_lo, cfg.gate_hi_factor * r_lo], dtype=net.gate_r.dtype))
+    return HSRForce(net)
+
+
+# ---- deployable export ---------------------------------------------------------------------------
+class HSRForceStepModule(nn.Module):
+    """One 200 Hz step as a TorchScript-able module: (features, τ_meas, LSTM states) → (τ_ext, α, states)."""
+
+    def __init__(self, est: HSRForce):
+        super().__init__()
+        net = copy.deepcopy(est.net).float()
+        self.hist_cell, self.state_cell = nn.LSTMCell(net.cfg.hist_dim, net.cfg.hidden), nn.LSTMCell(
+            net.cfg.state_dim, net.cfg.hidden)
+        for cell, expert in ((self.hist_cell, net.hist), (self.state_cell, net.state)):
+            cell.weight_ih.data.copy_(expert.lstm.weight_ih_l0.data)
+            cell.weight_hh.data.copy_(expert.lstm.weight_hh_l0.data)
+            cell.bias_ih.data.copy_(expert.lstm.bias_ih_l0.data)
+            cell.bias_hh.data.copy_(expert.lstm.bias_hh_l0.data)
+        self.hist_head, self.state_head = net.hist.head, net.state.head
+        for k in ("hist_mean", "hist_std", "state_mean", "state_std", "tau_mean", "tau_std"):
+            self.register_buffer(k, getattr(net, k).clone())
+        self.r_lo, self.r_hi = float(est.r_lo), float(est.r_hi)
+
+    def forward(self, hist_x: torch.Tensor, state_x: torch.Tensor, tau_meas: torch.Tensor, hh: torch.Tensor,
+                ch: torch.Tensor, hs: torch.Tensor, cs: torch.Tensor):
+        hh, ch = self.hist_cell((hist_x - self.hist_mean) / self.hist_std, (hh, ch))
+        hs, cs = self.state_cell((state_x - self.state_mean) / self.state_std, (hs, cs))
+        t_hist = self.hist_head(hh) * self.tau_std + self.tau_mean
+        t_state = self.state_head(hs) * self.tau_std + self.tau_mean
+        x = torch.clamp((torch.linalg.vector_norm(tau_meas - t_state, dim=-1) - self.r_lo) / (self.r_hi - self.r_lo),
+                        0.0, 1.0)
+        alpha = x * x * (3 - 2 * x)
+        t_free = (1 - alpha)[..., None] * t_hist + alpha[..., None] * t_state
+        return t_free - tau_meas, alpha, hh, ch, hs, cs
+
+
+def export_torchscript(est: HSRForce, path: str | os.PathLike) -> Path:
+    mod = torch.jit.script(HSRForceStepModule(est))
+    out = Path(path)
+    mod.save(str(out))
+    return out
+
