@@ -96,6 +96,93 @@ def _data_info(args: argparse.Namespace) -> int:
     return 0
 
 
+SHIPPED_HSR_FORCE = Path(__file__).parent / "estimation" / "checkpoints" / "hsr_force"
+
+
+def _estimator_train(args: argparse.Namespace) -> int:
+    from fwbc.estimation.pipeline import train_all
+
+    seeds = tuple(int(x) for x in args.seeds.split(","))
+    out = train_all(args.data, args.out, seeds=seeds, heldout=args.heldout, steps_scale=args.steps_scale)
+    print(f"checkpoints in {out}")
+    return 0
+
+
+def _estimator_eval(args: argparse.Namespace) -> int:
+    import json
+
+    from fwbc.data.stream import read_stream
+    from fwbc.estimation.hsr_force import HSRForce
+    from fwbc.estimation.pipeline import evaluate
+    from fwbc.eval.estimator_metrics import latex_table, markdown_table
+    from fwbc.eval.plots import plot_door_estimate
+
+    res = evaluate(args.data, args.checkpoints, heldout=args.heldout, payload_kg=args.payload_kg)
+    md = markdown_table(res["table"])
+    print(md)
+    print(f"held-out episodes: {res['heldout']}, seeds {res['seeds']}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "estimator_table.md").write_text(md + "\n")
+    (out / "estimator_table.tex").write_text(latex_table(res["table"]) + "\n")
+    json_path = Path(args.json) if args.json else out / "estimator_table.json"
+    json_path.write_text(json.dumps(res, indent=2))
+    if res["door_episode"]:
+        est = HSRForce.load(Path(args.checkpoints) / "hsr_force" / f"seed{res['seeds'][0]}")
+        st = read_stream(res["door_episode"])
+        print(f"plot: {plot_door_estimate(st, est.run(st), out / 'door_estimate.png')}")
+    return 0
+
+
+def _estimator_run(args: argparse.Namespace) -> int:
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from fwbc.data.stream import read_stream
+    from fwbc.estimation.gmo_si import GMOSI
+    from fwbc.estimation.hsr_force import HSRForce
+    from fwbc.estimation.learned_baselines import Next
+    from fwbc.interaction import WrenchProjector, contact_descriptor_batch
+
+    st = read_stream(args.stream)
+    ck = Path(args.checkpoint) if args.checkpoint else SHIPPED_HSR_FORCE
+    if args.estimator == "hsr_force":
+        out = HSRForce.load(ck).run(st)
+    elif args.estimator == "gmo_si":
+        out = GMOSI.load(ck).run(st)
+    elif args.estimator == "next":
+        out = Next.load(ck).run(st)
+    else:  # oracle
+        if "oracle_tau_free_meas" not in st:
+            raise ValueError(f"{args.stream}: no oracle column (not a sim recording)")
+        tau = st["oracle_tau_free_meas"] - st["arm_tau_meas"]
+        out = {"tau_ext_hat": tau, "alpha": np.zeros(len(tau)), "valid": np.all(np.isfinite(tau), axis=1)}
+    tau = out["tau_ext_hat"]
+    d, ok = contact_descriptor_batch(tau, st["episode"])
+    proj = WrenchProjector()
+    w_ee, w_b = np.full((len(tau), 6), np.nan), np.full((len(tau), 6), np.nan)
+    for i in range(len(tau)):
+        w_ee[i], w_b[i], _ = proj.step(st["arm_q"][i], tau[i])
+    cols = {
+        "t_s": pa.array(st["t_s"]),
+        "alpha": pa.array(out["alpha"]),
+        "s": pa.array(d[:, 0]),
+        "ds": pa.array(d[:, 1]),
+        "force_hat_n": pa.array(np.linalg.norm(w_ee[:, :3], axis=1)),
+        "valid": pa.array(np.asarray(out["valid"], bool) & ok),
+    }
+    for name, arr in (("tau_ext_hat", tau), ("wrench_ee_hat", w_ee), ("wrench_body_hat", w_b)):
+        cols[name] = pa.FixedSizeListArray.from_arrays(pa.array(np.asarray(arr, float).ravel()), 6)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.table(cols), args.out)
+    print(
+        f"wrote {args.out}: {len(tau)} ticks, {int(np.sum(cols['valid'].to_numpy(zero_copy_only=False)))} valid, "
+        f"median |f| {np.nanmedian(np.linalg.norm(w_ee[:, :3], axis=1)):.2f} N"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from fwbc.sim.scenarios import SCENARIOS
 
@@ -134,6 +221,29 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood, eval (1:2)")
     c.add_argument("--no-lerobot", action="store_true", help="skip the LeRobotDataset export")
     c.set_defaults(func=_collect)
+
+    est = sub.add_parser("estimator", help="HSR-Force and baselines").add_subparsers(dest="est_cmd", required=True)
+    t = est.add_parser("train", help="train HSR-Force, NEXT, DF-MLP (each seed) and identify GMO-SI")
+    t.add_argument("--data", required=True, help="folder of `fwbc collect` outputs (excite, calib, touch, door)")
+    t.add_argument("--out", required=True)
+    t.add_argument("--seeds", default="0,1,2")
+    t.add_argument("--heldout", type=int, default=25, help="episodes per kind held out for evaluation")
+    t.add_argument("--steps-scale", type=float, default=1.0, help="scale every method's training steps")
+    t.set_defaults(func=_estimator_train)
+    e = est.add_parser("eval", help="the paper's estimator table on the held-out episodes")
+    e.add_argument("--data", required=True)
+    e.add_argument("--checkpoints", required=True)
+    e.add_argument("--heldout", type=int, default=25)
+    e.add_argument("--payload-kg", type=float, nargs="*", default=None, help="restrict known-load metrics")
+    e.add_argument("--json", default=None)
+    e.add_argument("--out", default="fwbc_out/estimator")
+    e.set_defaults(func=_estimator_eval)
+    r = est.add_parser("run", help="apply an estimator to a recorded 200 Hz stream")
+    r.add_argument("--stream", required=True)
+    r.add_argument("--out", required=True)
+    r.add_argument("--checkpoint", default=None, help="default: the shipped HSR-Force")
+    r.add_argument("--estimator", default="hsr_force", choices=["hsr_force", "gmo_si", "next", "oracle"])
+    r.set_defaults(func=_estimator_run)
 
     data = sub.add_parser("data", help="dataset tools").add_subparsers(dest="data_cmd", required=True)
     i = data.add_parser("info", help="episodes, hours, composition and stage success of a dataset folder")

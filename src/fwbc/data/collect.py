@@ -139,8 +139,9 @@ def make_task(name: str, seed: int, episode: int, variant: str = "") -> tuple[Ta
         return DoorNoCloser(p), DoorOperator
     if name == "excite":
         return Recording(p, "excite", 20.0), ScenarioOperator
-    if name == "calib":
-        return Recording(p, "payload", 12.0, payload_kg=(0.36, 0.72)[episode % 2]), ScenarioOperator
+    if name == "calib":  # the paper's 0.36 / 0.72 kg alternating, or any mass given as the variant
+        mass = float(variant) if variant else (0.36, 0.72)[episode % 2]
+        return Recording(p, "payload", 12.0, payload_kg=mass), ScenarioOperator
     if name == "touch":
         return Recording(p, "touch", 12.0), ScenarioOperator
     raise ValueError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")

@@ -24,10 +24,13 @@ def gravity_dir_b(quat_wxyz: np.ndarray) -> np.ndarray:
 
 def features_from_stream(st: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """(hist (T, 30), state (T, 33)) float32 from a stream dict (fwbc.data.stream.read_stream)."""
-    hist = np.concatenate([st["arm_tau_meas"], st["arm_tau_cmd"], st["arm_q"], st["arm_dq"], st["imu_gyro"],
-                           st["imu_acc"]], axis=1)
-    state = np.concatenate([st["arm_q"], st["arm_dq"], gravity_dir_b(st["imu_quat_wxyz"]), st["imu_gyro"],
-                            st["imu_acc"], st["leg_q"]], axis=1)
+    hist = np.concatenate(
+        [st["arm_tau_meas"], st["arm_tau_cmd"], st["arm_q"], st["arm_dq"], st["imu_gyro"], st["imu_acc"]], axis=1
+    )
+    state = np.concatenate(
+        [st["arm_q"], st["arm_dq"], gravity_dir_b(st["imu_quat_wxyz"]), st["imu_gyro"], st["imu_acc"], st["leg_q"]],
+        axis=1,
+    )
     return hist.astype(np.float32), state.astype(np.float32)
 
 

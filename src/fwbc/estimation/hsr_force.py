@@ -91,8 +91,9 @@ def gate(r_norm: np.ndarray | float, r_lo: float, r_hi: float) -> np.ndarray:
     return x * x * (3 - 2 * x)
 
 
-def combine(tau_meas: np.ndarray, t_hist: np.ndarray, t_state: np.ndarray, r_lo: float, r_hi: float,
-            mode: str = "gate") -> tuple[np.ndarray, np.ndarray]:
+def combine(
+    tau_meas: np.ndarray, t_hist: np.ndarray, t_state: np.ndarray, r_lo: float, r_hi: float, mode: str = "gate"
+) -> tuple[np.ndarray, np.ndarray]:
     """(tau_ext (…, 6) in the gt convention, alpha (…)) for mode gate / history / state."""
     if mode == "gate":
         alpha = gate(np.linalg.norm(tau_meas - t_state, axis=-1), r_lo, r_hi)
@@ -215,8 +216,10 @@ class HSRForce:
             raise CheckpointError(f"{p}: checkpoint is not an HSR-Force estimator")
         cfg = HSRForceConfig(**raw)
         if cfg.robot != ROBOT_ID or (cfg.hist_dim, cfg.state_dim) != (HIST_DIM, STATE_DIM):
-            raise CheckpointError(f"{p}: checkpoint for robot {cfg.robot!r} with features "
-                                  f"{cfg.hist_dim}/{cfg.state_dim}, this robot is {ROBOT_ID!r} {HIST_DIM}/{STATE_DIM}")
+            raise CheckpointError(
+                f"{p}: checkpoint for robot {cfg.robot!r} with features "
+                f"{cfg.hist_dim}/{cfg.state_dim}, this robot is {ROBOT_ID!r} {HIST_DIM}/{STATE_DIM}"
+            )
         net = HSRForceNet(cfg).double()
         try:
             state = load_file(str(p / "model.safetensors"))
@@ -236,13 +239,21 @@ def load_episodes(stream_paths: list[Path]) -> list[dict[str, np.ndarray]]:
     for p in stream_paths:
         st = read_stream(p)
         hist, state = features_from_stream(st)
-        eps.append({"hist": hist, "state": state, "tau": st["arm_tau_meas"].astype(np.float32),
-                    "mask": free_motion_mask(st), "stream": st})
+        eps.append(
+            {
+                "hist": hist,
+                "state": state,
+                "tau": st["arm_tau_meas"].astype(np.float32),
+                "mask": free_motion_mask(st),
+                "stream": st,
+            }
+        )
     return eps
 
 
-def train_hsr_force(train_streams: list[Path], val_streams: list[Path], cfg: HSRForceConfig | None = None,
-                    progress: bool = True) -> HSRForce:
+def train_hsr_force(
+    train_streams: list[Path], val_streams: list[Path], cfg: HSRForceConfig | None = None, progress: bool = True
+) -> HSRForce:
     cfg = cfg or HSRForceConfig()
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
@@ -276,7 +287,7 @@ def train_hsr_force(train_streams: list[Path], val_streams: list[Path], cfg: HSR
         mask = torch.from_numpy(np.stack(mb)).float()[..., None]
         th, ts = net(hist, state)
         z = lambda t: (t - net.tau_mean) / net.tau_std  # noqa: E731
-        loss = ((((z(th) - z(tau)) ** 2 + (z(ts) - z(tau)) ** 2) * mask).sum() / mask.sum().clamp_min(1) / 6)
+        loss = (((z(th) - z(tau)) ** 2 + (z(ts) - z(tau)) ** 2) * mask).sum() / mask.sum().clamp_min(1) / 6
         opt.zero_grad()
         loss.backward()
         nn.utils.clip_grad_norm_(net.parameters(), 1.0)
@@ -301,8 +312,10 @@ class HSRForceStepModule(nn.Module):
     def __init__(self, est: HSRForce):
         super().__init__()
         net = copy.deepcopy(est.net).float()
-        self.hist_cell, self.state_cell = nn.LSTMCell(net.cfg.hist_dim, net.cfg.hidden), nn.LSTMCell(
-            net.cfg.state_dim, net.cfg.hidden)
+        self.hist_cell, self.state_cell = (
+            nn.LSTMCell(net.cfg.hist_dim, net.cfg.hidden),
+            nn.LSTMCell(net.cfg.state_dim, net.cfg.hidden),
+        )
         for cell, expert in ((self.hist_cell, net.hist), (self.state_cell, net.state)):
             cell.weight_ih.data.copy_(expert.lstm.weight_ih_l0.data)
             cell.weight_hh.data.copy_(expert.lstm.weight_hh_l0.data)
@@ -313,14 +326,23 @@ class HSRForceStepModule(nn.Module):
             self.register_buffer(k, getattr(net, k).clone())
         self.r_lo, self.r_hi = float(est.r_lo), float(est.r_hi)
 
-    def forward(self, hist_x: torch.Tensor, state_x: torch.Tensor, tau_meas: torch.Tensor, hh: torch.Tensor,
-                ch: torch.Tensor, hs: torch.Tensor, cs: torch.Tensor):
+    def forward(
+        self,
+        hist_x: torch.Tensor,
+        state_x: torch.Tensor,
+        tau_meas: torch.Tensor,
+        hh: torch.Tensor,
+        ch: torch.Tensor,
+        hs: torch.Tensor,
+        cs: torch.Tensor,
+    ):
         hh, ch = self.hist_cell((hist_x - self.hist_mean) / self.hist_std, (hh, ch))
         hs, cs = self.state_cell((state_x - self.state_mean) / self.state_std, (hs, cs))
         t_hist = self.hist_head(hh) * self.tau_std + self.tau_mean
         t_state = self.state_head(hs) * self.tau_std + self.tau_mean
-        x = torch.clamp((torch.linalg.vector_norm(tau_meas - t_state, dim=-1) - self.r_lo) / (self.r_hi - self.r_lo),
-                        0.0, 1.0)
+        x = torch.clamp(
+            (torch.linalg.vector_norm(tau_meas - t_state, dim=-1) - self.r_lo) / (self.r_hi - self.r_lo), 0.0, 1.0
+        )
         alpha = x * x * (3 - 2 * x)
         t_free = (1 - alpha)[..., None] * t_hist + alpha[..., None] * t_state
         return t_free - tau_meas, alpha, hh, ch, hs, cs
@@ -331,4 +353,3 @@ def export_torchscript(est: HSRForce, path: str | os.PathLike) -> Path:
     out = Path(path)
     mod.save(str(out))
     return out
-

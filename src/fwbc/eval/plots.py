@@ -60,3 +60,38 @@ def plot_episode(stream: dict[str, np.ndarray], path: str | Path, title: str = "
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_door_estimate(stream: dict[str, np.ndarray], est: dict[str, np.ndarray], path: str | Path) -> Path:
+    """A door episode: HSR-Force's ‖τ̂_ext‖ against the ground truth, with the phase labels and α."""
+    t = stream["t_s"]
+    phase = np.asarray(stream["phase"])
+    colors = {"touch": "tab:orange", "transition": "tab:purple", "contact-hold": "tab:red", "release": "tab:green"}
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    for name, c in colors.items():
+        for ax in axes:
+            ax.fill_between(
+                t,
+                0,
+                1,
+                where=phase == name,
+                transform=ax.get_xaxis_transform(),
+                color=c,
+                alpha=0.15,
+                label=name if ax is axes[0] else None,
+            )
+    axes[0].plot(t, np.linalg.norm(stream["gt_tau_ext"], axis=1), "k", lw=1.2, label="ground truth ‖τ_ext‖")
+    axes[0].plot(t, np.linalg.norm(est["tau_ext_hat"], axis=1), "tab:blue", lw=1.0, label="HSR-Force ‖τ̂_ext‖")
+    axes[0].set_ylabel("N·m")
+    axes[0].legend(fontsize=8, ncol=3, loc="upper left")
+    axes[1].plot(t, est["alpha"], "tab:gray")
+    axes[1].set_ylabel("gate α")
+    axes[1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle("door opening with a closer: estimate vs ground truth vs phase")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

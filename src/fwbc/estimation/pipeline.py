@@ -1,0 +1,144 @@
+"""Train every estimator on the same data and seeds, and evaluate them into the paper's Table 1.
+
+A data folder holds `fwbc collect` outputs, one per recording kind (any folder names): each
+episode's kind comes from its task — excite, calib, touch, door (door and door_no_closer). The last
+`heldout` episodes of each kind (by episode index) are held out; the rest train.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from fwbc.data.collect import read_manifest
+from fwbc.data.stream import read_stream
+from fwbc.estimation.features import free_motion_mask
+from fwbc.estimation.gmo_si import GMOSI, identify
+from fwbc.estimation.hsr_force import HSRForce, HSRForceConfig, combine, train_hsr_force
+from fwbc.estimation.learned_baselines import DFMLP, DFMLPConfig, Next, NextConfig, train_dfmlp, train_next
+from fwbc.eval.estimator_metrics import ForceAdapter, aggregate, episode_metrics, summarise_seeds
+
+KIND_OF_TASK = {"excite": "excite", "calib": "calib", "touch": "touch", "door": "door", "door_no_closer": "door"}
+
+
+def find_episodes(data_dir: str | Path) -> dict[str, list[tuple[Path, dict]]]:
+    root = Path(data_dir)
+    found: dict[str, list[tuple[Path, dict]]] = {k: [] for k in ("excite", "calib", "touch", "door")}
+    dirs = [root] + sorted(p for p in root.iterdir() if p.is_dir()) if root.exists() else []
+    for d in dirs:
+        for row in read_manifest(d):
+            kind = KIND_OF_TASK.get(row["task"])
+            if kind:
+                found[kind].append((d / row["stream"], row))
+    if not any(found.values()):
+        raise ValueError(f"{root}: no excite/calib/touch/door episodes (collect them with `fwbc collect`)")
+    return found
+
+
+def split(found: dict, heldout: int) -> tuple[dict, dict]:
+    train, test = {}, {}
+    for kind, eps in found.items():
+        n_test = min(heldout, max(1, len(eps) // 3)) if len(eps) > 1 else 0
+        train[kind] = eps[: len(eps) - n_test]
+        test[kind] = eps[len(eps) - n_test :]
+    return train, test
+
+
+def train_all(
+    data_dir, out_dir, seeds=(0, 1, 2), heldout: int = 25, steps_scale: float = 1.0, progress: bool = True
+) -> Path:
+    found = find_episodes(data_dir)
+    train, _ = split(found, heldout)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    free_paths = [p for k in ("excite", "touch", "door") for p, _ in train[k]]
+    val_paths = free_paths[-max(1, len(free_paths) // 6) :]
+    fit_paths = free_paths[: len(free_paths) - len(val_paths)] or free_paths
+    free_streams = [read_stream(p) for p in free_paths]
+    calib_streams = [read_stream(p) for p, _ in train["calib"]]
+    gmo = GMOSI(
+        identify(
+            [read_stream(p) for p, _ in train["excite"]] or free_streams,
+            [free_motion_mask(read_stream(p)) for p, _ in train["excite"]]
+            or [free_motion_mask(s) for s in free_streams],
+        )
+    )
+    gmo.save(out / "gmo_si")
+    for seed in seeds:
+        hcfg = HSRForceConfig(seed=seed, steps=max(10, int(HSRForceConfig.steps * steps_scale)))
+        train_hsr_force(fit_paths, val_paths, hcfg, progress=progress).save(out / "hsr_force" / f"seed{seed}")
+        ncfg = NextConfig(seed=seed, steps=max(10, int(NextConfig.steps * steps_scale)))
+        train_next(free_streams, ncfg, progress=progress).save(out / "next" / f"seed{seed}")
+        if calib_streams:
+            dcfg = DFMLPConfig(seed=seed, steps=max(10, int(DFMLPConfig.steps * steps_scale)))
+            train_dfmlp(free_streams, calib_streams, dcfg, progress=progress).save(out / "df_mlp" / f"seed{seed}")
+    (out / "split.json").write_text(json.dumps({k: [str(p) for p, _ in v] for k, v in train.items()}, indent=2))
+    return out
+
+
+def evaluate(data_dir, ck_dir, heldout: int = 25, payload_kg: list[float] | None = None, progress: bool = True) -> dict:
+    found = find_episodes(data_dir)
+    _, test = split(found, heldout)
+    if payload_kg:
+        test["calib"] = [
+            (p, r) for p, r in test["calib"] if np.isclose(read_stream(p)["payload_kg"].max(), payload_kg).any()
+        ]
+    ck = Path(ck_dir)
+    seeds = sorted(int(p.name[4:]) for p in (ck / "hsr_force").glob("seed*"))
+    hsr = {s: HSRForce.load(ck / "hsr_force" / f"seed{s}") for s in seeds}
+    nxt = {s: Next.load(ck / "next" / f"seed{s}") for s in seeds if (ck / "next" / f"seed{s}").exists()}
+    dfm = {s: DFMLP.load(ck / "df_mlp" / f"seed{s}") for s in seeds if (ck / "df_mlp" / f"seed{s}").exists()}
+    gmo = GMOSI.load(ck / "gmo_si") if (ck / "gmo_si").exists() else None
+    adapter = ForceAdapter()
+    per: dict[str, dict[int, list]] = {}
+
+    def add(method, seed, kind, st, tau, force):
+        per.setdefault(method, {}).setdefault(seed, []).append(episode_metrics(kind, st, tau, force))
+
+    episodes = [(k, p) for k, eps in test.items() for p, _ in eps]
+    for kind, path in tqdm(episodes, desc="evaluate", unit="episode", disable=not progress):
+        st = read_stream(path)
+        q = st["arm_q"]
+        for s, est in hsr.items():
+            th, ts = est.experts(st)
+            for mode, label in (
+                ("state", "HSR-Force (state only)"),
+                ("history", "HSR-Force (history only)"),
+                ("gate", "HSR-Force (dual + gate)"),
+            ):
+                tau, _ = combine(st["arm_tau_meas"], th, ts, est.r_lo, est.r_hi, mode)
+                add(label, s, kind, st, tau, adapter.force_n(q, tau))
+        for s, est in nxt.items():
+            tau = est.run(st)["tau_ext_hat"]
+            add("NEXT", s, kind, st, tau, adapter.force_n(q, tau))
+        for s, est in dfm.items():
+            add("DF-MLP", s, kind, st, None, est.run(st)["force_hat_n"])
+        if gmo is not None:
+            tau = gmo.run(st)["tau_ext_hat"]
+            add("GMO-SI", 0, kind, st, tau, adapter.force_n(q, tau))
+        if "oracle_tau_free_meas" in st:
+            tau = st["oracle_tau_free_meas"] - st["arm_tau_meas"]
+            add("Oracle (sim)", 0, kind, st, tau, adapter.force_n(q, tau))
+    order = [
+        "GMO-SI",
+        "NEXT",
+        "DF-MLP",
+        "HSR-Force (state only)",
+        "HSR-Force (history only)",
+        "HSR-Force (dual + gate)",
+        "Oracle (sim)",
+    ]
+    table = {}
+    for m in order:
+        if m in per:
+            results = [aggregate(v, has_tau=(m != "DF-MLP")) for v in per[m].values()]
+            table[m] = summarise_seeds(results)
+    return {
+        "table": table,
+        "seeds": seeds,
+        "heldout": {k: len(v) for k, v in test.items()},
+        "door_episode": str(test["door"][0][0]) if test["door"] else None,
+    }
