@@ -32,9 +32,9 @@ def main() -> None:
                 stages.append(r.stage)
                 secs.append(r.seconds)
             results[spec] = (np.mean(ok), np.bincount(stages, minlength=6), np.mean(secs), time.perf_counter() - wall)
-    print(f"{'task':<16}{'success':>9}{'mean episode s':>16}{'wall s':>8}  episodes ending at stage 0..5")
-    for spec, (rate, hist, secs, wall) in results.items():
-        print(f"{spec:<16}{rate:>9.0%}{secs:>16.1f}{wall:>8.0f}  {hist.tolist()}")
+            rate, hist, mean_s, wall_s = results[spec]
+            print(f"RESULT {spec:<16} success {rate:4.0%}  mean episode {mean_s:5.1f} s  wall {wall_s:5.0f} s  "
+                  f"ending at stage 0..5: {hist.tolist()}", flush=True)
 
 
 if __name__ == "__main__":

@@ -87,8 +87,22 @@ def test_info_and_damaged_files(dataset, tmp_path):
 
 def test_killed_collection_keeps_finished_episodes_and_resumes(tmp_path):
     out = tmp_path / "ds"
-    cmd = [sys.executable, "-m", "fwbc.cli", "collect", "--task", "touch", "--episodes", "2", "--seed", "1",
-           "--out", str(out), "--no-cameras", "--no-lerobot"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "fwbc.cli",
+        "collect",
+        "--task",
+        "touch",
+        "--episodes",
+        "2",
+        "--seed",
+        "1",
+        "--out",
+        str(out),
+        "--no-cameras",
+        "--no-lerobot",
+    ]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     manifest = out / "manifest.jsonl"

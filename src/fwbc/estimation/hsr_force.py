@@ -39,11 +39,11 @@ ROBOT_ID = "fwbc_m20_arm_sim"
 @dataclass(frozen=True)
 class HSRForceConfig:
     hidden: int = 48
-    chunk_ticks: int = 300
-    burn_in_ticks: int = 100
-    batch: int = 32
-    steps: int = 1200
-    lr: float = 2e-3
+    chunk_ticks: int = 250
+    burn_in_ticks: int = 50
+    batch: int = 16
+    steps: int = 1500
+    lr: float = 5e-3
     seed: int = 0
     gate_quantile: float = 0.95
     gate_hi_factor: float = 2.5
@@ -275,13 +275,17 @@ def train_hsr_force(
         hb, sb, tb, mb = [], [], [], []
         for i in rng.choice(len(train), cfg.batch, p=weights):
             e = train[i]
-            t0 = int(rng.integers(0, len(e["tau"]) - cfg.chunk_ticks + 1))
+            # a quarter of the chunks start at the episode start, with the loss from the first tick,
+            # so the experts also work from a cold (zero) state right after `reset()`
+            cold = rng.uniform() < 0.25
+            t0 = 0 if cold else int(rng.integers(0, len(e["tau"]) - cfg.chunk_ticks + 1))
             sl = slice(t0, t0 + cfg.chunk_ticks)
             hb.append(e["hist"][sl])
             sb.append(e["state"][sl])
             tb.append(e["tau"][sl])
             m = e["mask"][sl].copy()
-            m[: cfg.burn_in_ticks] = False
+            if not cold:
+                m[: cfg.burn_in_ticks] = False
             mb.append(m)
         hist, state, tau = (torch.from_numpy(np.stack(x)) for x in (hb, sb, tb))
         mask = torch.from_numpy(np.stack(mb)).float()[..., None]

@@ -136,13 +136,13 @@ class SimRobot:
         d.qpos[self.arm_qadr] = self.arm_q0
         d.qpos[self.grip_qadr] = d.qpos[self.grip_r_qadr] = cfg.figures.arm.finger_stroke_m
         self.push_world_n = np.zeros(3)
-        mujoco.mj_forward(m, d)
         self.t_s = 0.0
         self._delay: deque[ProprioSample] = deque(maxlen=cfg.sensors.latency_ticks + 1)
-        self._tau_cmd = np.zeros(18)
-        self._ripple_now = np.zeros(18)
         self._tau_current_arm = np.zeros(6)
+        # the drivers hold the initial pose from the first instant: the first sample's torques are
+        # those of that command, not of an uncommanded (ctrl = 0) servo
         self.write(self.hold_command())
+        mujoco.mj_forward(m, d)
         return self._observe()
 
     def stance_leg_q_rad(self, extension_m: float | None = None) -> np.ndarray:

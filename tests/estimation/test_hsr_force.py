@@ -1,0 +1,122 @@
+"""HSR-Force: streaming = batch, checkpoints (no pickle) round-trip and refuse foreign ones, the
+TorchScript export matches, bad samples are flagged, and training actually fits free motion."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from fwbc.data.stream import read_stream
+from fwbc.estimation.hsr_force import (
+    CheckpointError,
+    HSRForce,
+    HSRForceConfig,
+    HSRForceStepModule,
+    export_torchscript,
+    gate,
+    train_hsr_force,
+)
+from fwbc.estimation.replay import samples_from_stream
+from fwbc.sim.recorder import record
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    d = tmp_path_factory.mktemp("hsr")
+    train = [record("excite", 6.0, s, d / f"tr{s}", progress=False).stream_path for s in (1, 2)]
+    val = [record("excite", 4.0, 3, d / "val", progress=False).stream_path]
+    touch = record("touch", 6.0, 4, d / "touch", progress=False).stream_path
+    cfg = HSRForceConfig(steps=300, batch=8, chunk_ticks=200, burn_in_ticks=50, seed=0)
+    est = train_hsr_force(train, val, cfg, progress=False)
+    return est, read_stream(val[0]), read_stream(touch), d
+
+
+def test_training_fits_free_motion(trained):
+    est, val, _, _ = trained
+    out = est.run(val)
+    raw = np.abs(val["arm_tau_meas"] - val["arm_tau_meas"].mean(0)).mean()
+    assert np.abs(out["tau_ext_hat"]).mean() < 0.6 * raw  # well below just predicting the mean
+    assert 0 < est.r_lo < est.r_hi
+
+
+def test_streaming_equals_batch(trained):
+    est, _, touch, _ = trained
+    batch = est.run(touch)
+    est.reset()
+    outs = [est.step(s) for s in samples_from_stream(touch)]
+    np.testing.assert_allclose(np.array([o.tau_ext_nm for o in outs]), batch["tau_ext_hat"], atol=1e-9)
+    np.testing.assert_allclose(np.array([o.alpha for o in outs]), batch["alpha"], atol=1e-9)
+
+
+def test_bad_samples_are_flagged_and_do_not_poison_the_state(trained):
+    est, _, touch, _ = trained
+    samples = list(samples_from_stream(touch))[:50]
+    est.reset()
+    ref = [est.step(s).tau_ext_nm for s in samples]
+    est.reset()
+    got = []
+    for i, s in enumerate(samples):
+        if i == 20:
+            bad = samples_from_stream({k: v[i : i + 1] for k, v in touch.items()}).__next__()
+            bad.arm_tau_meas = np.array([np.nan, 0, 0, 0, 0, 0])
+            o = est.step(bad)
+            assert not o.valid and np.all(np.isnan(o.tau_ext_nm))
+        got.append(est.step(s).tau_ext_nm)
+    np.testing.assert_allclose(got, ref, atol=1e-12)
+    st = {k: v.copy() for k, v in touch.items()}
+    st["imu_gyro"][30] = np.inf
+    out = est.run(st)
+    assert not out["valid"][30] and np.all(np.isnan(out["tau_ext_hat"][30])) and out["valid"][31]
+    s = samples[0]
+    s.leg_q = s.leg_q[:11]  # a missing joint
+    assert not est.step(s).valid
+
+
+def test_checkpoint_roundtrip_and_foreign_checkpoints(trained, tmp_path):
+    est, _, touch, _ = trained
+    path = est.save(tmp_path / "ck")
+    assert {p.name for p in path.iterdir()} == {"config.json", "model.safetensors", "normalization.json"}
+    again = HSRForce.load(path)
+    np.testing.assert_allclose(again.run(touch)["tau_ext_hat"], est.run(touch)["tau_ext_hat"], atol=1e-5)
+    cfg = json.loads((path / "config.json").read_text())
+    cfg["robot"] = "another_robot"
+    (path / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(CheckpointError, match="another_robot"):
+        HSRForce.load(path)
+    with pytest.raises(CheckpointError, match="missing"):
+        HSRForce.load(tmp_path / "nothing")
+    est.save(tmp_path / "ck2")
+    (tmp_path / "ck2" / "model.safetensors").write_bytes(b"garbage")
+    with pytest.raises(CheckpointError, match="unreadable"):
+        HSRForce.load(tmp_path / "ck2")
+
+
+def test_torchscript_export_matches_streaming(trained, tmp_path):
+    est, _, touch, _ = trained
+    mod = torch.jit.load(str(export_torchscript(est, tmp_path / "hsr.pt")))
+    h = [torch.zeros(1, est.cfg.hidden) for _ in range(4)]
+    est.reset()
+    from fwbc.estimation.features import features_from_sample
+
+    for s in list(samples_from_stream(touch))[:200]:
+        ref = est.step(s)
+        xh, xs = features_from_sample(s)
+        with torch.no_grad():
+            tau, alpha, *h = mod(
+                torch.from_numpy(xh)[None],
+                torch.from_numpy(xs)[None],
+                torch.tensor(s.arm_tau_meas, dtype=torch.float32)[None],
+                *h,
+            )
+        np.testing.assert_allclose(tau[0].numpy(), ref.tau_ext_nm, atol=2e-3)
+        assert abs(float(alpha) - ref.alpha) < 2e-3
+    assert isinstance(HSRForceStepModule(est), torch.nn.Module)
+
+
+def test_gate_is_bounded_and_monotone():
+    r = np.linspace(-1, 10, 200)
+    a = gate(r, 1.0, 3.0)
+    assert a.min() == 0.0 and a.max() == 1.0 and np.all(np.diff(a) >= 0)
+    assert math.isclose(float(gate(2.0, 1.0, 3.0)), 0.5)
