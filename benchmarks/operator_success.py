@@ -33,8 +33,11 @@ def main() -> None:
                 secs.append(r.seconds)
             results[spec] = (np.mean(ok), np.bincount(stages, minlength=6), np.mean(secs), time.perf_counter() - wall)
             rate, hist, mean_s, wall_s = results[spec]
-            print(f"RESULT {spec:<16} success {rate:4.0%}  mean episode {mean_s:5.1f} s  wall {wall_s:5.0f} s  "
-                  f"ending at stage 0..5: {hist.tolist()}", flush=True)
+            print(
+                f"RESULT {spec:<16} success {rate:4.0%}  mean episode {mean_s:5.1f} s  wall {wall_s:5.0f} s  "
+                f"ending at stage 0..5: {hist.tolist()}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

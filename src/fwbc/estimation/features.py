@@ -35,8 +35,10 @@ def features_from_stream(st: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndar
 
 
 def features_from_sample(s: ProprioSample) -> tuple[np.ndarray, np.ndarray]:
+    w, x, y, z = (float(v) for v in s.imu_quat_wxyz)
+    g_b = (-2 * (x * z - w * y), -2 * (y * z + w * x), -(1 - 2 * (x * x + y * y)))  # as gravity_dir_b
     hist = np.concatenate([s.arm_tau_meas, s.arm_tau_cmd, s.arm_q, s.arm_dq, s.imu_gyro, s.imu_acc])
-    state = np.concatenate([s.arm_q, s.arm_dq, gravity_dir_b(s.imu_quat_wxyz), s.imu_gyro, s.imu_acc, s.leg_q])
+    state = np.concatenate([s.arm_q, s.arm_dq, g_b, s.imu_gyro, s.imu_acc, s.leg_q])
     return hist.astype(np.float32), state.astype(np.float32)
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -164,13 +165,22 @@ class HSRForce:
 
     def step(self, s: ProprioSample) -> EstimatorOutput:
         try:
-            s.validate()
-        except ValueError:
-            return EstimatorOutput(np.full(6, np.nan), float("nan"), False)  # state untouched
-        xh, xs = features_from_sample(s)
+            xh, xs = features_from_sample(s)
+            tau_meas = np.asarray(s.arm_tau_meas, dtype=np.float64)
+        except (ValueError, TypeError):
+            xh = None
+        # wrong sizes (a missing joint) or any NaN/inf: invalid, and the experts' state is untouched
+        if (
+            xh is None
+            or xh.shape != (HIST_DIM,)
+            or xs.shape != (STATE_DIM,)
+            or tau_meas.shape != (6,)
+            or not (math.isfinite(float(xh @ xh)) and math.isfinite(float(xs @ xs)))
+        ):
+            return EstimatorOutput(np.full(6, np.nan), float("nan"), False)
         t_hist = self._cell_h.step((xh - self._hm) / self._hs) * self._ts + self._tm
         t_state = self._cell_s.step((xs - self._sm) / self._ss) * self._ts + self._tm
-        tau, alpha = combine(np.asarray(s.arm_tau_meas, float), t_hist, t_state, self.r_lo, self.r_hi, self.mode)
+        tau, alpha = combine(tau_meas, t_hist, t_state, self.r_lo, self.r_hi, self.mode)
         return EstimatorOutput(tau, float(alpha), True)
 
     @torch.no_grad()
