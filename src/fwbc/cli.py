@@ -22,6 +22,7 @@ def _record(args: argparse.Namespace) -> int:
         payload_kg=args.payload_kg,
         cameras=args.cameras,
         image_px=args.image_px,
+        compensation=args.compensation,
     )
     st = read_stream(res.stream_path)
     _summary(st, res.stream_path, res.fell)
@@ -183,6 +184,23 @@ def _estimator_run(args: argparse.Namespace) -> int:
     return 0
 
 
+SHIPPED_GENERATOR = Path(__file__).parent / "estimation" / "checkpoints" / "compensation"
+
+
+def _compensation_train(args: argparse.Namespace) -> int:
+    import json
+
+    from fwbc.compensation.generator import GeneratorConfig
+    from fwbc.compensation.training import train_and_eval
+    from fwbc.estimation.hsr_force import HSRForce
+
+    est = HSRForce.load(args.estimator or SHIPPED_HSR_FORCE)
+    res = train_and_eval(args.data, est, args.out, load=args.load, cfg=GeneratorConfig(seed=args.seed))
+    print(json.dumps(res, indent=2))
+    print(f"generator checkpoint: {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from fwbc.sim.scenarios import SCENARIOS
 
@@ -205,6 +223,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--payload-kg", type=float, default=0.72, help="payload mass for --scenario payload (kg)")
     r.add_argument("--cameras", action="store_true", help="also render base/hand/third cameras at 15 Hz")
     r.add_argument("--image-px", type=int, default=96)
+    r.add_argument(
+        "--compensation",
+        default="off",
+        choices=["off", "on", "gt"],
+        help="whole-body compensation chain in the loop (on: HSR-Force estimates; gt: true load)",
+    )
     r.set_defaults(func=_record)
 
     from fwbc.data.collect import TASKS
@@ -244,6 +268,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--checkpoint", default=None, help="default: the shipped HSR-Force")
     r.add_argument("--estimator", default="hsr_force", choices=["hsr_force", "gmo_si", "next", "oracle"])
     r.set_defaults(func=_estimator_run)
+
+    comp = sub.add_parser("compensation", help="whole-body compensation generator").add_subparsers(
+        dest="comp_cmd", required=True
+    )
+    ct = comp.add_parser("train", help="train C_psi on demonstrations; prints held-out L1 vs zero and linear")
+    ct.add_argument("--data", nargs="+", required=True, help="`fwbc collect` folders (door, wipe, …)")
+    ct.add_argument("--out", required=True)
+    ct.add_argument("--estimator", default=None, help="HSR-Force checkpoint (default: the shipped one)")
+    ct.add_argument("--load", default="estimated", choices=["estimated", "gt"])
+    ct.add_argument("--seed", type=int, default=0)
+    ct.set_defaults(func=_compensation_train)
 
     data = sub.add_parser("data", help="dataset tools").add_subparsers(dest="data_cmd", required=True)
     i = data.add_parser("info", help="episodes, hours, composition and stage success of a dataset folder")

@@ -49,6 +49,7 @@ EXTENSION_COLUMNS: dict[str, tuple[int, pa.DataType]] = {
     "arm_q_des": (6, pa.float64()),
     "gt_arm_q": (6, pa.float64()),
     "oracle_tau_free_meas": (6, pa.float64()),  # sim-only: noise-free reading of the free dynamics
+    "comp_residual": (3, pa.float64()),  # the shaped compensation residual (0 when compensation is off)
 }
 STREAM_COLUMNS = {**REQUIRED_COLUMNS, **EXTENSION_COLUMNS}
 

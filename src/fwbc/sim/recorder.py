@@ -41,6 +41,7 @@ def stream_row(
     payload_kg: float,
     force_intent,
     episode: int,
+    comp_residual=None,
 ) -> dict:
     """One row of the 200 Hz stream (DESIGN.md §3 columns + our extensions) for the current tick."""
     return {
@@ -75,6 +76,7 @@ def stream_row(
         "arm_q_des": jc.arm_q_des,
         "gt_arm_q": sim.data.qpos[sim.arm_qadr],
         "oracle_tau_free_meas": sim.oracle_tau_free_meas(gt.tau_ext_nm),
+        "comp_residual": np.zeros(3) if comp_residual is None else comp_residual,
     }
 
 
@@ -98,7 +100,19 @@ def record(
     config: SimConfig | None = None,
     episode: int = 0,
     progress: bool = True,
+    compensation: str = "off",
+    chain=None,
 ) -> RecordResult:
+    """Record a scenario. `compensation`: off; on (HSR-Force → projection → generator → shaper, the
+    shipped checkpoints unless `chain` is given); gt (the same chain fed the ground-truth load)."""
+    if compensation not in ("off", "on", "gt"):
+        raise ValueError(f"--compensation must be off, on or gt, got {compensation!r}")
+    if compensation != "off" and chain is None:
+        from fwbc.compensation.chain import CompensationChain
+
+        chain = CompensationChain.shipped()
+    if chain is not None:
+        chain.reset()
     params = ScenarioParams(seconds=seconds, push_n=push_n, payload_kg=payload_kg)
     scen = make_scenario(scenario, params)
     cfg = config or SimConfig()
@@ -123,11 +137,17 @@ def record(
     fell = False
     for k in tqdm(range(n_ticks), desc=f"record {scenario}", unit="tick", disable=not progress, mininterval=1.0):
         cmd, phase, force_intent = scen.command(s.t_s, s, sim, wbc)
+        u_nom = np.asarray(cmd.base_vel_cmd, dtype=np.float64).copy()
+        residual = None
+        if compensation != "off":
+            override = sim.ground_truth().tau_ext_nm if compensation == "gt" else None
+            co = chain.step(s, u_nom, tau_ext_override=override)
+            cmd.base_vel_cmd, residual = co.u_exec, co.residual
         jc = wbc.step(s, cmd)
         sim.write(jc)
         gt = sim.ground_truth()
         writer.append(
-            stream_row(s, sim, wbc, jc, gt, cmd.base_vel_cmd, phase, 0, scen.payload_kg, force_intent, episode)
+            stream_row(s, sim, wbc, jc, gt, u_nom, phase, 0, scen.payload_kg, force_intent, episode, residual)
         )
         if renderer is not None and k >= len(frame_ticks) * ticks_per_frame:
             frame_ticks.append(k)

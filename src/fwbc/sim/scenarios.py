@@ -72,7 +72,9 @@ class Push(Scenario):
     def command(self, t, s, sim, wbc):
         on = 1.0 <= t < max(1.0, self.p.seconds - 1.0)
         sim.set_ee_push([self.p.push_n if on else 0.0, 0.0, 0.0])
-        return WBCCommand(arm_q_target=HOME_ARM_Q_RAD), "contact-hold" if on else "free", np.zeros(3)
+        # the hand is closed, as on a door handle: a negative push_n pushes back like a door closer
+        cmd = WBCCommand(arm_q_target=HOME_ARM_Q_RAD, gripper_q_target=0.0)
+        return cmd, "contact-hold" if on else "free", np.zeros(3)
 
 
 class Payload(Scenario):

@@ -1,0 +1,94 @@
+"""The 200 Hz compensation chain: estimator → descriptor + DLS projection → generator → shaper.
+
+`CompensationChain.step(sample, u_nom)` returns the command for the WBC. The load comes from an
+estimator (HSR-Force by default) or, for the `gt` reference mode, from ground truth passed in.
+`chain_inputs_batch(stream, …)` is the batch twin used to build training data; a test proves the
+streaming chain and the batch twin agree.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fwbc.compensation.generator import Generator, PostureReference, generator_inputs
+from fwbc.compensation.shaper import Shaper, ShaperConfig, ShaperOutput, inputs_valid
+from fwbc.interaction import ContactDescriptor, WrenchProjector, contact_descriptor_batch
+from fwbc.robot.interface import ProprioSample
+
+SHIPPED = Path(__file__).resolve().parent.parent / "estimation" / "checkpoints"
+
+
+@dataclass
+class ChainOutput:
+    u_exec: np.ndarray
+    residual: np.ndarray
+    proposal: np.ndarray
+    wrench_body: np.ndarray
+    shaped: ShaperOutput
+
+
+class CompensationChain:
+    def __init__(self, generator: Generator, estimator=None, shaper_cfg: ShaperConfig | None = None):
+        self.gen = generator
+        self.est = estimator
+        self.proj = WrenchProjector()
+        self.desc = ContactDescriptor()
+        self.posture = PostureReference(generator.net.cfg)
+        self.shaper = Shaper(shaper_cfg)
+
+    @classmethod
+    def shipped(cls) -> CompensationChain:
+        from fwbc.estimation.hsr_force import HSRForce
+
+        return cls(Generator.load(SHIPPED / "compensation"), HSRForce.load(SHIPPED / "hsr_force"))
+
+    def reset(self) -> None:
+        if self.est is not None:
+            self.est.reset()
+        self.desc.reset()
+        self.posture.reset()
+        self.shaper.reset()
+
+    def step(self, s: ProprioSample, u_nom: np.ndarray, tau_ext_override: np.ndarray | None = None) -> ChainOutput:
+        if tau_ext_override is not None:
+            tau, valid = np.asarray(tau_ext_override, dtype=np.float64), True
+        else:
+            o = self.est.step(s)
+            tau, valid = o.tau_ext_nm, o.valid
+        d, d_ok = self.desc.step(tau) if valid else (np.array([math.nan, math.nan]), False)
+        _, w_body, _ = self.proj.step(s.arm_q, tau) if valid else (None, np.full(6, np.nan), None)
+        dev = self.posture.step(s.imu_quat_wxyz, s.imu_gyro, float(d[0]) if d_ok else math.inf)
+        ok = valid and d_ok and inputs_valid(self.shaper.cfg, w_body, dev[:2], dev[2:])
+        if ok:
+            x, cues = generator_inputs(w_body, dev, np.nan_to_num(np.asarray(u_nom, float)), s.gripper_q, d)
+            proposal = self.gen(x[0], cues[0])
+        else:
+            proposal = np.zeros(3)
+        shaped = self.shaper.step(s.t_s, proposal, u_nom, 0.0 if ok else math.inf, ok)
+        return ChainOutput(shaped.u_exec, shaped.residual, proposal, w_body, shaped)
+
+
+def chain_inputs_batch(st: dict[str, np.ndarray], tau_ext: np.ndarray, contact_s: float = 1.0):
+    """Batch twin of the chain's generator inputs for one episode: (x (T, 14), cues (T, 3), ok (T,))."""
+    from fwbc.compensation.generator import GeneratorConfig
+
+    d, d_ok = contact_descriptor_batch(tau_ext, st["episode"])
+    proj = WrenchProjector()
+    w_body = np.full((len(tau_ext), 6), np.nan)
+    for i in range(len(tau_ext)):
+        if np.all(np.isfinite(tau_ext[i])):
+            w_body[i] = proj.step(st["arm_q"][i], tau_ext[i])[1]
+    posture = PostureReference(GeneratorConfig(contact_s=contact_s))
+    dev = np.array(
+        [
+            posture.step(q, g, float(s) if ok else math.inf)
+            for q, g, s, ok in zip(st["imu_quat_wxyz"], st["imu_gyro"], d[:, 0], d_ok, strict=True)
+        ]
+    )
+    x, cues = generator_inputs(w_body, dev, st["base_cmd_nom"], st["gripper_q"], d)
+    ok = d_ok & np.all(np.isfinite(x), axis=1)
+    return x, cues, ok
