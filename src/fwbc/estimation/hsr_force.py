@@ -162,10 +162,12 @@ class HSRForce:
     def reset(self) -> None:
         self._cell_h.reset()
         self._cell_s.reset()
+        self._tau_prev: np.ndarray | None = None  # the first step uses its own reading
 
     def step(self, s: ProprioSample) -> EstimatorOutput:
         try:
-            xh, xs = features_from_sample(s)
+            tau_prev = self._tau_prev if self._tau_prev is not None else np.asarray(s.arm_tau_meas, dtype=np.float64)
+            xh, xs = features_from_sample(s, tau_prev)
             tau_meas = np.asarray(s.arm_tau_meas, dtype=np.float64)
         except (ValueError, TypeError):
             xh = None
@@ -175,12 +177,13 @@ class HSRForce:
             or xh.shape != (HIST_DIM,)
             or xs.shape != (STATE_DIM,)
             or tau_meas.shape != (6,)
-            or not (math.isfinite(float(xh @ xh)) and math.isfinite(float(xs @ xs)))
+            or not math.isfinite(float(xh @ xh) + float(xs @ xs) + float(tau_meas @ tau_meas))
         ):
             return EstimatorOutput(np.full(6, np.nan), float("nan"), False)
         t_hist = self._cell_h.step((xh - self._hm) / self._hs) * self._ts + self._tm
         t_state = self._cell_s.step((xs - self._sm) / self._ss) * self._ts + self._tm
         tau, alpha = combine(tau_meas, t_hist, t_state, self.r_lo, self.r_hi, self.mode)
+        self._tau_prev = tau_meas
         return EstimatorOutput(tau, float(alpha), True)
 
     @torch.no_grad()
@@ -194,8 +197,8 @@ class HSRForce:
 
         Rows with non-finite inputs are invalid (NaN outputs) and, as in `step`, do not advance the
         experts' state."""
-        hist, state = features_from_stream(st)
-        valid = np.all(np.isfinite(hist), axis=1) & np.all(np.isfinite(state), axis=1)
+        fields = ("arm_tau_meas", "arm_tau_cmd", "arm_q", "arm_dq", "imu_gyro", "imu_acc", "imu_quat_wxyz", "leg_q")
+        valid = np.all(np.concatenate([np.isfinite(st[f]) for f in fields], axis=1), axis=1)
         sub = {k: v[valid] for k, v in st.items() if isinstance(v, np.ndarray) and len(v) == len(valid)}
         th, ts = self.experts(sub)
         tau = np.full((len(valid), 6), np.nan)
