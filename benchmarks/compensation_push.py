@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from fwbc.compensation.chain import CompensationChain
+from fwbc.compensation.generator import generator_inputs
 from fwbc.control.wbc import roll_pitch_from_quat_wxyz
 from fwbc.data.stream import read_stream
 from fwbc.sim.recorder import record
@@ -58,14 +59,23 @@ def main() -> None:
     from fwbc.estimation.replay import samples_from_stream
 
     tau = chain.est.run(st)["tau_ext_hat"]
-    times = []
+    gen_shaper, full = [], []
     for i, s in enumerate(samples_from_stream(st)):
+        out = chain.step(s, st["base_cmd_nom"][i], tau_ext_override=tau[i])
+        x, cues = generator_inputs(out.wrench_body, np.zeros(5), st["base_cmd_nom"][i], s.gripper_q, np.zeros(2))
         t0 = time.perf_counter()
+        proposal = chain.gen(x[0], cues[0])
+        chain.shaper.step(s.t_s, proposal, st["base_cmd_nom"][i], 0.0)
+        t1 = time.perf_counter()
         chain.step(s, st["base_cmd_nom"][i], tau_ext_override=tau[i])
-        times.append((time.perf_counter() - t0) * 1e6)
+        t2 = time.perf_counter()
+        gen_shaper.append((t1 - t0) * 1e6)
+        full.append((t2 - t1) * 1e6)
+    med, p99 = statistics.median, lambda v: np.percentile(v, 99)
     print(
-        f"chain per tick without the estimator (descriptor, projection, posture, generator, shaper): "
-        f"median {statistics.median(times):.0f} µs, p99 {np.percentile(times, 99):.0f} µs"
+        f"per tick, one core: generator + shaper median {med(gen_shaper):.0f} µs (p99 {p99(gen_shaper):.0f}), "
+        f"target <= 50 µs;  whole chain without the estimator (descriptor, DLS projection, posture, generator, "
+        f"shaper) median {med(full):.0f} µs (p99 {p99(full):.0f})"
     )
     _plot(streams, a.plot)
 

@@ -30,6 +30,8 @@ def test_generator_learns_and_is_bounded(generator, tmp_path):
     assert np.abs(pred - target).mean() < 0.5 * np.abs(target).mean()
     huge = gen(np.full(14, 1e6, np.float32), np.full(3, 1e6, np.float32))
     assert np.all(np.abs(huge) <= np.array(gen.net.cfg.r_max) + 1e-6)
+    single = np.array([gen(x[i], cues[i]) for i in range(50)])  # the NumPy 200 Hz path
+    np.testing.assert_allclose(single, pred[:50], atol=1e-5)
     again = Generator.load(gen.save(tmp_path / "gen"))
     np.testing.assert_allclose(again(x[:50], cues[:50]), pred[:50], atol=1e-6)
 

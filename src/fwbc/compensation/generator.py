@@ -96,20 +96,30 @@ class Generator:
 
     def __init__(self, net: GeneratorNet):
         self.net = net.eval()
+        # the 200 Hz path evaluates the small MLP in NumPy (a PyTorch call costs ~50 µs of overhead)
+        sd = {k: v.detach().double().numpy() for k, v in net.state_dict().items()}
+        self._layers = [(sd[f"mlp.{i}.weight"], sd[f"mlp.{i}.bias"]) for i in (0, 2, 4)]
+        self._gate = (sd["gate.weight"][0], float(sd["gate.bias"][0]))
+        self._norm = (sd["x_mean"], sd["x_std"], sd["g_mean"], sd["g_std"], sd["r_max"])
 
-    @torch.no_grad()
     def __call__(self, x: np.ndarray, cues: np.ndarray) -> np.ndarray:
         """Bounded residual(s) r, (…, 3); inputs must be finite (the shaper gates invalid ones)."""
-        single = x.ndim == 1
-        out = (
-            self.net(
+        if np.ndim(x) == 1:
+            xm, xs, gm, gs, r_max = self._norm
+            h = (np.asarray(x, dtype=np.float64) - xm) / xs
+            for i, (w, b) in enumerate(self._layers):
+                h = w @ h + b
+                if i < 2:
+                    h = np.tanh(h)
+            z = float(self._gate[0] @ ((np.asarray(cues, dtype=np.float64) - gm) / gs)) + self._gate[1]
+            g = 0.5 * (1.0 + math.tanh(0.5 * z))  # the logistic function, overflow-free
+            return r_max * np.tanh(g * h)
+        with torch.no_grad():
+            out = self.net(
                 torch.from_numpy(np.atleast_2d(x).astype(np.float32)),
                 torch.from_numpy(np.atleast_2d(cues).astype(np.float32)),
             )
-            .numpy()
-            .astype(np.float64)
-        )
-        return out[0] if single else out
+        return out.numpy().astype(np.float64)
 
     def save(self, path: str | os.PathLike) -> Path:
         out = Path(path)
