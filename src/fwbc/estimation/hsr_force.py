@@ -4,7 +4,7 @@ Two small LSTM experts run at 200 Hz and predict the free-motion torque τ̂_fre
 joints: the history expert from the torque-and-motion history, the state expert from motion and
 posture only (features.py). A fixed gate on the state residual r = τ_meas − τ̂_free,state blends them:
 α = G_fixed(‖r‖) = smoothstep((‖r‖ − r_lo) / (r_hi − r_lo)), r_lo = the 95th percentile of ‖r‖ on
-held-out free motion, r_hi = 2.5 r_lo. τ̂_free = (1 − α) τ̂_hist + α τ̂_state.
+held-out free-motion excitation recordings, r_hi = 1.6 r_lo. τ̂_free = (1 − α) τ̂_hist + α τ̂_state.
 
 Sign: `tau_ext` is returned in the ground-truth convention (the torque the environment exerts on
 the joints, `gt_tau_ext`): tau_ext = τ̂_free − τ_meas. The paper's raw residual τ_meas − τ̂_free is
@@ -47,7 +47,7 @@ class HSRForceConfig:
     lr: float = 5e-3
     seed: int = 0
     gate_quantile: float = 0.95
-    gate_hi_factor: float = 2.5
+    gate_hi_factor: float = 1.6
     robot: str = ROBOT_ID
     hist_dim: int = HIST_DIM
     state_dim: int = STATE_DIM
@@ -312,14 +312,20 @@ def train_hsr_force(
         sched.step()
         bar.set_postfix(loss=f"{loss.item():.4f}")
     est = HSRForce(net.double())
-    # gate thresholds from free-motion statistics of the validation episodes
+    fit_gate(est, load_episodes(val_streams) if val_streams else train, cfg)
+    return est
+
+
+def fit_gate(est: HSRForce, episodes: list[dict], cfg: HSRForceConfig) -> None:
+    """G_fixed's thresholds from free-motion statistics: r_lo = the `gate_quantile` of ‖r_state‖ on
+    the free-motion frames of `episodes` (pure excitation recordings), r_hi = `gate_hi_factor` · r_lo."""
     r = []
-    for e in load_episodes(val_streams) if val_streams else train:
+    for e in episodes:
         _, ts = est.experts(e["stream"])
         r.append(np.linalg.norm(e["tau"] - ts, axis=1)[e["mask"]])
     r_lo = float(np.quantile(np.concatenate(r), cfg.gate_quantile))
-    net.gate_r.copy_(torch.tensor([r_lo, cfg.gate_hi_factor * r_lo], dtype=net.gate_r.dtype))
-    return HSRForce(net)
+    est.net.gate_r.copy_(torch.tensor([r_lo, cfg.gate_hi_factor * r_lo], dtype=est.net.gate_r.dtype))
+    est.r_lo, est.r_hi = r_lo, cfg.gate_hi_factor * r_lo
 
 
 # ---- deployable export ---------------------------------------------------------------------------

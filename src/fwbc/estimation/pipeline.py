@@ -55,8 +55,10 @@ def train_all(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     free_paths = [p for k in ("excite", "touch", "door") for p, _ in train[k]]
-    val_paths = free_paths[-max(1, len(free_paths) // 6) :]
-    fit_paths = free_paths[: len(free_paths) - len(val_paths)] or free_paths
+    # the gate's free-motion statistics come from held-back pure excitation recordings
+    excite = [p for p, _ in train["excite"]]
+    val_paths = excite[-max(1, len(excite) // 6) :] if len(excite) > 1 else free_paths[-1:]
+    fit_paths = [p for p in free_paths if p not in val_paths] or free_paths
     free_streams = [read_stream(p) for p in free_paths]
     calib_streams = [read_stream(p) for p, _ in train["calib"]]
     gmo = GMOSI(
