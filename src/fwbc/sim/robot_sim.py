@@ -10,6 +10,7 @@ command interface would). Viscous damping, Coulomb friction (`frictionloss`) and
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import mujoco
@@ -252,7 +253,7 @@ class SimRobot:
         dq_noise = np.empty(4)
         dq_noise[0] = 1.0
         dq_noise[1:] = 0.5 * sc.quat_noise_sd_rad * z[24:27]
-        dq_noise /= np.linalg.norm(dq_noise)
+        dq_noise /= math.sqrt(float(dq_noise @ dq_noise))
         quat = np.empty(4)
         mujoco.mju_mulQuat(quat, d.sensordata[self.s_quat], dq_noise)
         q_all = d.qpos[self._q_sensed]
