@@ -61,13 +61,8 @@ def train_all(
     fit_paths = [p for p in free_paths if p not in val_paths] or free_paths
     free_streams = [read_stream(p) for p in free_paths]
     calib_streams = [read_stream(p) for p, _ in train["calib"]]
-    gmo = GMOSI(
-        identify(
-            [read_stream(p) for p, _ in train["excite"]] or free_streams,
-            [free_motion_mask(read_stream(p)) for p, _ in train["excite"]]
-            or [free_motion_mask(s) for s in free_streams],
-        )
-    )
+    excite_streams = [read_stream(p) for p, _ in train["excite"]] or free_streams  # each file read once
+    gmo = GMOSI(identify(excite_streams, [free_motion_mask(s) for s in excite_streams]))
     gmo.save(out / "gmo_si")
     for seed in seeds:
         hcfg = HSRForceConfig(seed=seed, steps=max(10, int(HSRForceConfig.steps * steps_scale)))

@@ -43,7 +43,6 @@ class PickPlaceOperator(Operator):
                 self.goto("close", t)
             return self.output(sim, s, zero, ee_pos_b=target, gripper=OPEN)
         if st in ("close", "lift", "move", "lower"):
-            self.hold_xy = getattr(self, "hold_xy", None)
             if st == "close":
                 self.grasp_world = np.array([bottle[0] + self.grasp_offset_m, bottle[1], grasp_z])
                 if self.elapsed(t) > 0.8:
