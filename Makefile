@@ -7,11 +7,11 @@ export MUJOCO_GL ?= egl
 
 .PHONY: demo test lint bench clean
 
-$(STAMP): pyproject.toml requirements.lock
+$(STAMP): pyproject.toml requirements.lock plugins/lerobot_policy_pi05_force/pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -r requirements.lock
-	$(BIN)/pip install --quiet --no-deps -e .
+	$(BIN)/pip install --quiet --no-deps -e . -e plugins/lerobot_policy_pi05_force
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -201,6 +201,52 @@ def _compensation_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _quiet_lerobot_imports() -> None:
+    import logging
+
+    # LeRobot probes torchcodec (video decoding) at import and logs a long traceback when FFmpeg is
+    # absent; our datasets store PNG frames, so the video decoder is never needed.
+    logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
+
+
+def _policy_train(args: argparse.Namespace) -> int:
+    _quiet_lerobot_imports()
+    from fwbc.policy.train import TrainArgs, train
+
+    last = train(
+        TrainArgs(
+            data=args.data,
+            out=args.out,
+            preset=args.preset,
+            force=args.force,
+            steps=args.steps,
+            batch=args.batch,
+            seed=args.seed,
+            save_every=args.save_every,
+            resume=args.resume,
+            estimator=args.estimator,
+            pretrained=args.pretrained,
+            num_workers=args.workers,
+        )
+    )
+    print(f"checkpoint: {last}")
+    return 0
+
+
+def _policy_eval(args: argparse.Namespace) -> int:
+    import json
+
+    _quiet_lerobot_imports()
+    from fwbc.policy.evaluate import discover_runs, eval_offline, table_markdown
+
+    results = [eval_offline(r, args.data, stride=args.stride, seed=args.seed) for r in discover_runs(args.runs)]
+    print(table_markdown(results))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(results, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from fwbc.sim.scenarios import SCENARIOS
 
@@ -280,6 +326,31 @@ def build_parser() -> argparse.ArgumentParser:
     ct.add_argument("--seed", type=int, default=0)
     ct.set_defaults(func=_compensation_train)
 
+    pol = sub.add_parser("policy", help="the force-conditioned pi0.5 (pi05_force)").add_subparsers(
+        dest="policy_cmd", required=True
+    )
+    pt = pol.add_parser("train", help="fine-tune pi05_force on a collected dataset (checkpoint/resume)")
+    pt.add_argument("--data", required=True, help="a `fwbc collect` folder with its LeRobot export")
+    pt.add_argument("--out", required=True)
+    pt.add_argument("--preset", default="tiny", choices=["tiny", "pi05"])
+    pt.add_argument("--force", default="estimated", choices=["none", "estimated", "gt"])
+    pt.add_argument("--steps", type=int, default=1500)
+    pt.add_argument("--batch", type=int, default=16)
+    pt.add_argument("--seed", type=int, default=0)
+    pt.add_argument("--save-every", type=int, default=250)
+    pt.add_argument("--resume", action="store_true", help="continue OUT/last")
+    pt.add_argument("--estimator", default=None, help="HSR-Force checkpoint for --force estimated (default: shipped)")
+    pt.add_argument("--pretrained", default=None, help="π0.5 / pi05_force weights to start from (strict)")
+    pt.add_argument("--workers", type=int, default=0, help="data-loader worker processes")
+    pt.set_defaults(func=_policy_train)
+    pe = pol.add_parser("eval-offline", help="held-out flow-matching loss and action error per group")
+    pe.add_argument("--runs", required=True, help="a checkpoint, or a folder of runs (e.g. none/ estimated/ gt/)")
+    pe.add_argument("--data", required=True)
+    pe.add_argument("--stride", type=int, default=3, help="evaluate every n-th held-out frame")
+    pe.add_argument("--seed", type=int, default=0)
+    pe.add_argument("--json", default=None)
+    pe.set_defaults(func=_policy_eval)
+
     data = sub.add_parser("data", help="dataset tools").add_subparsers(dest="data_cmd", required=True)
     i = data.add_parser("info", help="episodes, hours, composition and stage success of a dataset folder")
     i.add_argument("dir")
@@ -292,7 +363,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as e:  # bad input: a clear message, no traceback
+    except (ValueError, FileNotFoundError, FileExistsError) as e:  # bad input: a clear message, no traceback
         print(f"fwbc: error: {e}", file=sys.stderr)
         return 2
 

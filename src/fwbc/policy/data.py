@@ -1,0 +1,127 @@
+"""Training/evaluation data for `pi05_force` from a `fwbc collect` folder.
+
+Frames come from the folder's LeRobotDataset v3 (`DIR/lerobot`, LeRobot's reader, action chunks via
+`delta_timestamps`, `action_is_pad` past an episode's end). Each frame carries two force histories:
+- `observation.interaction_gt` (+ `_mask`): the ground-truth descriptor history stored at collection;
+- `observation.interaction_est` (+ `_mask`): an estimator's history rebuilt causally here — the
+  estimator (the shipped HSR-Force by default) is run over the episode's 200 Hz stream, its τ̂_ext
+  summarised as [s, Δs], and `histories_at(frame time)` takes the K samples at or before the frame
+  (the same batch twin of the runtime buffer). Computed once per folder and estimator and cached in
+  `DIR/interaction_est/<estimator>.npz`.
+Episodes are split by episode index: the last `heldout_fraction` are held out.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from fwbc.data.collect import load_frames, read_manifest
+from fwbc.data.stream import read_stream
+from fwbc.interaction.buffer import histories_at
+from fwbc.interaction.descriptor import contact_descriptor_batch
+
+SHIPPED_HSR_FORCE = Path(__file__).resolve().parent.parent / "estimation" / "checkpoints" / "hsr_force"
+EST_KEY, EST_MASK = "observation.interaction_est", "observation.interaction_est_mask"
+
+
+class PolicyDataError(ValueError):
+    """A dataset folder cannot be used for policy training (missing export, bad files)."""
+
+
+def _estimator_tag(ck: Path) -> str:
+    h = hashlib.sha1((ck / "model.safetensors").read_bytes()).hexdigest()[:10]
+    return f"hsr_force_{h}"
+
+
+def episode_histories(estimator, st: dict, frame_t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The estimator's descriptor history at each frame time: (values (F, K, 2), mask (F, K)).
+    Causal: the estimator runs forward in time and each history holds samples at or before its frame."""
+    d, ok = contact_descriptor_batch(estimator.run(st)["tau_ext_hat"])
+    d = np.where(ok[:, None], d, np.nan)
+    values, mask, _ = histories_at(st["t_s"], d, frame_t_s)
+    return values.astype(np.float32), mask
+
+
+def estimated_histories(data_dir: str | os.PathLike, estimator: str | os.PathLike | None = None, progress=True):
+    """{fwbc episode index: (values (F, K, 2) float32, mask (F, K) bool)} for every finished episode."""
+    from fwbc.estimation.hsr_force import HSRForce
+
+    root = Path(data_dir)
+    ck = Path(estimator) if estimator else SHIPPED_HSR_FORCE
+    cache = root / "interaction_est" / f"{_estimator_tag(ck)}.npz"
+    rows = read_manifest(root)
+    if not rows:
+        raise PolicyDataError(f"{root}: no finished episodes (manifest.jsonl)")
+    if cache.exists():
+        with np.load(cache) as z:
+            out = {int(k[2:]): (z[k], z["m_" + k[2:]]) for k in z.files if k.startswith("v_")}
+        if set(out) >= {r["episode"] for r in rows}:
+            return out
+    est = HSRForce.load(ck)
+    out = {}
+    for r in tqdm(rows, desc="estimated force histories", unit="episode", disable=not progress):
+        st = read_stream(root / r["stream"])
+        fr = load_frames(root / r["frames"])
+        out[r["episode"]] = episode_histories(est, st, np.asarray(fr["t_s"], np.float64))
+    cache.parent.mkdir(exist_ok=True)
+    tmp = cache.with_suffix(".tmp.npz")
+    np.savez(tmp, **{f"v_{e}": v for e, (v, _) in out.items()}, **{f"m_{e}": m for e, (_, m) in out.items()})
+    os.replace(tmp, cache)
+    return out
+
+
+def split_episodes(n_episodes: int, heldout_fraction: float = 0.2) -> tuple[list[int], list[int]]:
+    """(train, held-out) LeRobot episode indices: the last fraction (at least one) is held out."""
+    if n_episodes < 2:
+        raise PolicyDataError(f"need at least 2 episodes to hold one out, found {n_episodes}")
+    n_test = max(1, round(n_episodes * heldout_fraction))
+    return list(range(n_episodes - n_test)), list(range(n_episodes - n_test, n_episodes))
+
+
+class PolicyDataset(torch.utils.data.Dataset):
+    """LeRobot frames with action chunks and both force histories."""
+
+    def __init__(
+        self,
+        data_dir: str | os.PathLike,
+        chunk_size: int,
+        episodes: list[int] | None = None,
+        estimator: str | os.PathLike | None = None,
+        fps: int = 15,
+        progress: bool = True,
+    ):
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        root = Path(data_dir)
+        if not (root / "lerobot" / "meta" / "info.json").exists():
+            raise PolicyDataError(f"{root}: no LeRobot export (collect without --no-lerobot)")
+        self.lerobot = LeRobotDataset(
+            "fwbc/wlarm_sim",
+            root=root / "lerobot",
+            episodes=episodes,
+            delta_timestamps={"action": [i / fps for i in range(chunk_size)]},
+        )
+        self.est = estimated_histories(root, estimator, progress=progress)
+
+    @property
+    def meta(self):
+        return self.lerobot.meta
+
+    def __len__(self) -> int:
+        return len(self.lerobot)
+
+    def __getitem__(self, i: int) -> dict:
+        item = self.lerobot[i]
+        ep, j = int(item["fwbc_episode"].reshape(-1)[0]), int(item["frame_index"])
+        if ep not in self.est:
+            raise PolicyDataError(f"frame {i}: episode {ep} has no estimated history")
+        v, m = self.est[ep]
+        item[EST_KEY] = torch.from_numpy(v[j])
+        item[EST_MASK] = torch.from_numpy(m[j])
+        return item

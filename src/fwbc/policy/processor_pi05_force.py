@@ -1,0 +1,61 @@
+"""Pre/post-processors of `pi05_force`: π0.5's steps, with the tokenizer named by the config.
+
+`make_pi05_force_pre_post_processors` is found by LeRobot's factory by naming convention. The steps
+and their order are π0.5's (`lerobot.policies.pi05.processor_pi05`): rename → batch dim → relative
+actions → normalise → state into the prompt (256 bins) → tokenise → device; and unnormalise →
+absolute actions → cpu. π0.5's own factory builds its tokenizer step from the PaliGemma hub name (a
+gated download), so the pipeline is assembled here from the same LeRobot steps with
+`config.tokenizer_name`: the bundled tiny tokenizer ("fwbc:tiny"), a local folder, or the hub name.
+
+The force-history keys (`observation.interaction_*`) are not policy input features, so no step
+normalises them; they pass through to the policy, which checks their shape and validity.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from lerobot.policies.pi05.processor_pi05 import Pi05PrepareStateTokenizerProcessorStep
+from lerobot.processor import (
+    AbsoluteActionsProcessorStep,
+    RelativeActionsProcessorStep,
+    TokenizerProcessorStep,
+    make_default_policy_processor_steps,
+    make_policy_processor_pipelines,
+)
+
+from fwbc.policy.configuration_pi05_force import PI05ForceConfig
+from fwbc.policy.tokenizer import resolve_tokenizer
+
+
+def make_pi05_force_pre_post_processors(
+    config: PI05ForceConfig, dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None
+) -> tuple[Any, Any]:
+    relative = RelativeActionsProcessorStep(
+        enabled=config.use_relative_actions,
+        exclude_joints=getattr(config, "relative_exclude_joints", []),
+        action_names=getattr(config, "action_feature_names", None),
+    )
+    steps = make_default_policy_processor_steps(config, dataset_stats)
+    tokenize = TokenizerProcessorStep(
+        tokenizer=resolve_tokenizer(config.tokenizer_name),
+        max_length=config.tokenizer_max_length,
+        padding_side="right",
+        padding="max_length",
+    )
+    input_steps = [
+        steps.rename_observations,
+        steps.add_batch_dim,
+        relative,
+        steps.normalize,  # before the state tokeniser, which expects the state in [-1, 1]
+        Pi05PrepareStateTokenizerProcessorStep(max_state_dim=config.max_state_dim),
+        tokenize,
+        steps.to_device,
+    ]
+    output_steps = [
+        steps.unnormalize,
+        AbsoluteActionsProcessorStep(enabled=config.use_relative_actions, relative_step=relative),
+        steps.to_cpu,
+    ]
+    return make_policy_processor_pipelines(input_steps=input_steps, output_steps=output_steps)

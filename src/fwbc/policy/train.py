@@ -1,0 +1,230 @@
+"""`fwbc policy train`: fine-tune pi05_force on a WL&Arm-Sim folder, with checkpoint/resume.
+
+The loop is LeRobot's recipe (π0.5's AdamW + cosine-with-warmup presets, its processors, the
+policy's own flow-matching `forward`) under Hugging Face Accelerate, so the same command runs on a
+CPU, one GPU, or many GPUs / nodes (`accelerate launch -m fwbc.cli policy train …`). It is written
+here rather than calling `lerobot-train` because each frame also carries the estimated force history
+rebuilt from the 200 Hz stream (fwbc.policy.data); with `--force gt` LeRobot's own script works too
+(docs/policy.md).
+
+Checkpoints (`OUT/last/`, replaced atomically every `save_every` steps and at the end):
+  pretrained_model/  config.json + model.safetensors (policy.save_pretrained) + dataset_stats.safetensors
+  training_state/    optimizer (LeRobot's safetensors format), scheduler, step and seed (JSON)
+`--resume` continues the optimizer, scheduler and step exactly; the data order after a resume is a
+fresh shuffle seeded by (seed, step).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file, save_file
+from tqdm import tqdm
+
+from fwbc.policy.configuration_pi05_force import PI05ForceConfig, force_keys, tiny_config
+from fwbc.policy.data import PolicyDataset, split_episodes
+
+ACTION_GROUPS = {"arm": list(range(0, 6)), "gripper": [6], "base": [7, 8, 9]}
+
+
+@dataclass
+class TrainArgs:
+    data: str
+    out: str
+    preset: str = "tiny"
+    force: str = "estimated"
+    steps: int = 1500
+    batch: int = 16
+    seed: int = 0
+    save_every: int = 250
+    heldout_fraction: float = 0.2
+    num_workers: int = 0
+    resume: bool = False
+    estimator: str | None = None
+    pretrained: str | None = None  # a π0.5 / pi05_force checkpoint to start from (strictly loaded)
+    progress: bool = True
+
+
+def make_config(preset: str, force: str, **overrides) -> PI05ForceConfig:
+    if preset == "tiny":
+        return tiny_config(force_source=force, **overrides)
+    if preset == "pi05":  # the real size (gemma_2b + gemma_300m), bfloat16 weights, 224 px, chunk 15
+        return PI05ForceConfig(force_source=force, dtype="bfloat16", chunk_size=15, n_action_steps=8, **overrides)
+    raise ValueError(f"unknown preset {preset!r} (tiny, pi05)")
+
+
+def set_features(cfg: PI05ForceConfig, meta) -> None:
+    from lerobot.configs import FeatureType
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    feats = dataset_to_policy_features(meta.features)
+    cfg.output_features = {k: f for k, f in feats.items() if f.type is FeatureType.ACTION}
+    cfg.input_features = {k: f for k, f in feats.items() if f.type is not FeatureType.ACTION}
+    cfg.action_groups = dict(ACTION_GROUPS)
+
+
+def stats_to_tensors(stats: dict) -> dict[str, torch.Tensor]:
+    return {
+        f"{k}/{s}": torch.as_tensor(v, dtype=torch.float32).contiguous()
+        for k, d in stats.items()
+        for s, v in d.items()
+        if s != "count"
+    }
+
+
+def tensors_to_stats(flat: dict[str, torch.Tensor]) -> dict[str, dict[str, torch.Tensor]]:
+    out: dict[str, dict[str, torch.Tensor]] = {}
+    for key, v in flat.items():
+        k, s = key.rsplit("/", 1)
+        out.setdefault(k, {})[s] = v
+    return out
+
+
+def save_checkpoint(out: Path, policy, optimizer, scheduler, step: int, args: TrainArgs, stats: dict) -> Path:
+    from lerobot.optim.optimizers import save_optimizer_state
+    from lerobot.optim.schedulers import save_scheduler_state
+
+    tmp = out / "last.tmp"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    (tmp / "training_state").mkdir(parents=True)
+    policy.save_pretrained(tmp / "pretrained_model")
+    save_file(stats_to_tensors(stats), str(tmp / "pretrained_model" / "dataset_stats.safetensors"))
+    save_optimizer_state(optimizer, tmp / "training_state")
+    save_scheduler_state(scheduler, tmp / "training_state")
+    state = {"step": step, "seed": args.seed, "force": args.force, "preset": args.preset, "data": str(args.data)}
+    (tmp / "training_state" / "training_step.json").write_text(json.dumps(state, indent=2))
+    final = out / "last"
+    if final.exists():
+        old = out / "last.old"
+        if old.exists():
+            shutil.rmtree(old)
+        os.replace(final, old)
+        os.replace(tmp, final)
+        shutil.rmtree(old)
+    else:
+        os.replace(tmp, final)
+    return final
+
+
+def load_policy(checkpoint: str | os.PathLike):
+    """(policy, preprocessor, postprocessor) from a `fwbc policy train` checkpoint folder
+    (OUT, OUT/last or OUT/last/pretrained_model)."""
+    from fwbc.policy.modeling_pi05_force import PI05ForcePolicy
+    from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
+
+    p = Path(checkpoint)
+    for cand in (p, p / "pretrained_model", p / "last" / "pretrained_model"):
+        if (cand / "model.safetensors").exists() and (cand / "dataset_stats.safetensors").exists():
+            p = cand
+            break
+    else:
+        raise FileNotFoundError(f"{checkpoint}: no pi05_force checkpoint (model.safetensors + dataset_stats)")
+    policy = PI05ForcePolicy.from_pretrained(p, local_files_only=True)
+    stats = tensors_to_stats(load_file(str(p / "dataset_stats.safetensors")))
+    pre, post = make_pi05_force_pre_post_processors(policy.config, stats)
+    return policy, pre, post
+
+
+def _fit_force_normalisation(policy, ds: PolicyDataset, cfg: PI05ForceConfig) -> None:
+    if cfg.force_batch_keys is None:
+        return
+    vk, mk = force_keys(cfg.force_source)
+    if cfg.force_source == "estimated":
+        vals = torch.cat([torch.from_numpy(v) for v, _ in ds.est.values()])
+        mask = torch.cat([torch.from_numpy(m) for _, m in ds.est.values()])
+    else:
+        col = ds.lerobot.hf_dataset
+        vals = torch.as_tensor(col[vk]).float().reshape(-1, cfg.force_k, cfg.force_channels)
+        mask = torch.as_tensor(col[mk]).bool().reshape(-1, cfg.force_k)
+    policy.fusion.encoder.fit_normalisation(vals, mask)
+
+
+def train(args: TrainArgs) -> Path:
+    from accelerate import Accelerator
+
+    from fwbc.policy.modeling_pi05_force import PI05ForcePolicy, load_strict
+    from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
+
+    out = Path(args.out)
+    last = out / "last"
+    if last.exists() and not args.resume:
+        raise FileExistsError(f"{last} exists: pass --resume to continue it, or choose another --out")
+    accelerator = Accelerator(cpu=not torch.cuda.is_available())
+    torch.manual_seed(args.seed)
+    probe = PolicyDataset(args.data, 1, progress=args.progress)
+    train_eps, _ = split_episodes(probe.meta.total_episodes, args.heldout_fraction)
+    start_step = 0
+    if args.resume and last.exists():
+        state = json.loads((last / "training_state" / "training_step.json").read_text())
+        if (state["force"], state["preset"]) != (args.force, args.preset):
+            raise ValueError(f"{last} was trained with force={state['force']}, preset={state['preset']}")
+        policy, _, _ = load_policy(last)
+        cfg = policy.config
+        start_step = int(state["step"])
+    else:
+        cfg = make_config(args.preset, args.force, device=str(accelerator.device))
+        set_features(cfg, probe.meta)
+        policy = PI05ForcePolicy(cfg)
+        if args.pretrained:
+            from safetensors.torch import load_file as load_weights
+
+            load_strict(policy, load_weights(str(Path(args.pretrained) / "model.safetensors")), args.pretrained)
+    ds = PolicyDataset(args.data, cfg.chunk_size, episodes=train_eps, estimator=args.estimator, progress=False)
+    stats = probe.meta.stats
+    if start_step == 0:
+        _fit_force_normalisation(policy, ds, cfg)
+    pre, _ = make_pi05_force_pre_post_processors(cfg, stats)
+    optimizer = cfg.get_optimizer_preset().build(policy.get_optim_params())
+    scheduler = cfg.get_scheduler_preset().build(optimizer, num_training_steps=args.steps)
+    if start_step:
+        from lerobot.optim.optimizers import load_optimizer_state
+        from lerobot.optim.schedulers import load_scheduler_state
+
+        load_optimizer_state(optimizer, last / "training_state")
+        load_scheduler_state(scheduler, last / "training_state")
+    gen = torch.Generator().manual_seed(args.seed * 100_003 + start_step)
+    loader = torch.utils.data.DataLoader(
+        ds, batch_size=args.batch, shuffle=True, generator=gen, num_workers=args.num_workers, drop_last=True
+    )
+    if len(loader) == 0:
+        raise ValueError(f"{args.data}: {len(ds)} training frames, fewer than one batch of {args.batch}")
+    policy, optimizer, loader, scheduler = accelerator.prepare(policy, optimizer, loader, scheduler)
+    torch.manual_seed(args.seed + start_step)  # flow-matching noise and time after a resume
+    clip = cfg.optimizer_grad_clip_norm
+    step = start_step
+    bar = tqdm(total=args.steps, initial=step, desc=f"train pi05_force ({args.force})", disable=not args.progress)
+    policy.train()
+    losses: list[float] = []
+    while step < args.steps:
+        for batch in loader:
+            batch = pre(batch)
+            loss, _ = policy.forward(batch)
+            accelerator.backward(loss)
+            if clip and math.isfinite(clip):
+                accelerator.clip_grad_norm_(policy.parameters(), clip)
+            optimizer.step()
+            scheduler.step()
+            optimizer.zero_grad(set_to_none=True)
+            step += 1
+            losses.append(float(loss.detach()))
+            bar.update(1)
+            bar.set_postfix(loss=f"{sum(losses[-50:]) / len(losses[-50:]):.4f}")
+            if step % args.save_every == 0 or step >= args.steps:
+                if accelerator.is_main_process:
+                    save_checkpoint(out, accelerator.unwrap_model(policy), optimizer, scheduler, step, args, stats)
+                accelerator.wait_for_everyone()
+            if step >= args.steps:
+                break
+    bar.close()
+    if accelerator.is_main_process:
+        log = out / "train_log.jsonl"
+        with log.open("a") as f:
+            f.write(json.dumps({"start_step": start_step, "end_step": step, "loss_last50": losses[-50:]}) + "\n")
+    return last

@@ -1,0 +1,40 @@
+import numpy as np
+import pytest
+
+from fwbc.data.stream import read_stream
+from fwbc.estimation.hsr_force import HSRForce
+from fwbc.policy.data import SHIPPED_HSR_FORCE, PolicyDataError, PolicyDataset, episode_histories, split_episodes
+
+
+def test_estimated_history_is_causal(policy_dataset):
+    """Changing the stream after a frame's time leaves that frame's force history unchanged, and the
+    newest sample is the latest tick not after the frame."""
+    st = read_stream(next((policy_dataset / "stream").glob("*.parquet")))
+    est = HSRForce.load(SHIPPED_HSR_FORCE)
+    frames_t = np.arange(0.2, st["t_s"][-1], 1 / 15)
+    v0, m0 = episode_histories(est, st, frames_t)
+    cut = len(frames_t) // 2
+    later = st["t_s"] > frames_t[cut]
+    st2 = {k: (np.where(later[:, None], a + 3.0, a) if k == "arm_tau_meas" else a) for k, a in st.items()}
+    v1, m1 = episode_histories(est, st2, frames_t)
+    assert np.array_equal(v0[: cut + 1], v1[: cut + 1]) and np.array_equal(m0[: cut + 1], m1[: cut + 1])
+    assert not np.allclose(v0[cut + 2 :], v1[cut + 2 :])  # later frames do see it
+    assert m0[5:].all()
+
+
+def test_dataset_items_carry_both_histories(policy_dataset):
+    ds = PolicyDataset(policy_dataset, chunk_size=15, episodes=[0], progress=False)
+    item = ds[len(ds) // 2]
+    assert item["action"].shape == (15, 16) and item["action_is_pad"].shape == (15,)
+    for tag in ("est", "gt"):
+        assert item[f"observation.interaction_{tag}"].shape == (13, 2)
+        assert item[f"observation.interaction_{tag}_mask"].shape == (13,)
+    assert (policy_dataset / "interaction_est").is_dir()  # cached once per folder and estimator
+
+
+def test_split_and_bad_folders(tmp_path):
+    assert split_episodes(10) == (list(range(8)), [8, 9])
+    with pytest.raises(PolicyDataError):
+        split_episodes(1)
+    with pytest.raises(PolicyDataError, match="LeRobot export"):
+        PolicyDataset(tmp_path, chunk_size=15)

@@ -1,0 +1,63 @@
+"""`fwbc policy train` / `eval-offline` end to end on a real (small) collected dataset."""
+
+import json
+
+import pytest
+import torch
+
+from fwbc.cli import main
+from fwbc.policy.train import load_policy
+
+
+def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys):
+    out = tmp_path / "runs" / "estimated"
+    args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "4", "--save-every", "2"]
+    assert main([*args, "--steps", "3"]) == 0
+    state = json.loads((out / "last" / "training_state" / "training_step.json").read_text())
+    assert state["step"] == 3
+    first, _, _ = load_policy(out)
+    assert main([*args, "--steps", "5"]) == 2  # an existing run is never overwritten silently
+    assert "--resume" in capsys.readouterr().err
+    assert main([*args, "--steps", "5", "--resume"]) == 0
+    assert json.loads((out / "last" / "training_state" / "training_step.json").read_text())["step"] == 5
+    log = [json.loads(line) for line in (out / "train_log.jsonl").read_text().splitlines()]
+    assert [(r["start_step"], r["end_step"]) for r in log] == [(0, 3), (3, 5)]
+    resumed, _, _ = load_policy(out)
+    w0, w1 = first.model.action_in_proj.weight, resumed.model.action_in_proj.weight
+    assert not torch.equal(w0, w1)  # training continued from the checkpoint
+    enc = resumed.fusion.encoder
+    assert enc.channel_std.min() > 0 and not torch.equal(enc.channel_std, torch.ones(2))  # fitted on the data
+
+    res_json = tmp_path / "eval.json"
+    assert (
+        main(
+            [
+                "policy",
+                "eval-offline",
+                "--runs",
+                str(tmp_path / "runs"),
+                "--data",
+                str(policy_dataset),
+                "--stride",
+                "20",
+                "--json",
+                str(res_json),
+            ]
+        )
+        == 0
+    )
+    res = json.loads(res_json.read_text())
+    assert len(res) == 1 and res[0]["force_source"] == "estimated"
+    mae = res[0]["action_mae"]["all"]
+    assert set(mae) == {"arm", "gripper", "base"} and all(v == v and v >= 0 for v in mae.values())
+    assert res[0]["fm_loss"] > 0 and res[0]["heldout_episodes"] == [2]
+
+
+def test_train_refuses_missing_data(tmp_path, capsys):
+    assert main(["policy", "train", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "o")]) == 2
+    assert "LeRobot export" in capsys.readouterr().err
+
+
+def test_load_policy_refuses_missing_checkpoint(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        load_policy(tmp_path)
