@@ -226,6 +226,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             resume=args.resume,
             estimator=args.estimator,
             pretrained=args.pretrained,
+            tokenizer=args.tokenizer,
             num_workers=args.workers,
         )
     )
@@ -239,7 +240,10 @@ def _policy_eval(args: argparse.Namespace) -> int:
     _quiet_lerobot_imports()
     from fwbc.policy.evaluate import discover_runs, eval_offline, table_markdown
 
-    results = [eval_offline(r, args.data, stride=args.stride, seed=args.seed) for r in discover_runs(args.runs)]
+    results = [
+        eval_offline(r, args.data, stride=args.stride, seed=args.seed, estimator=args.estimator)
+        for r in discover_runs(args.runs)
+    ]
     print(table_markdown(results))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -342,6 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--estimator", default=None, help="HSR-Force checkpoint for --force estimated (default: shipped)")
     pt.add_argument("--pretrained", default=None, help="π0.5 / pi05_force weights to start from (strict)")
     pt.add_argument("--workers", type=int, default=0, help="data-loader worker processes")
+    pt.add_argument("--tokenizer", default=None, help="tokenizer name or local folder (pi05 preset: PaliGemma's)")
     pt.set_defaults(func=_policy_train)
     pe = pol.add_parser("eval-offline", help="held-out flow-matching loss and action error per group")
     pe.add_argument("--runs", required=True, help="a checkpoint, or a folder of runs (e.g. none/ estimated/ gt/)")
@@ -349,6 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     pe.add_argument("--stride", type=int, default=3, help="evaluate every n-th held-out frame")
     pe.add_argument("--seed", type=int, default=0)
     pe.add_argument("--json", default=None)
+    pe.add_argument("--estimator", default=None, help="HSR-Force checkpoint for estimated runs (default: shipped)")
     pe.set_defaults(func=_policy_eval)
 
     data = sub.add_parser("data", help="dataset tools").add_subparsers(dest="data_cmd", required=True)

@@ -108,11 +108,16 @@ def test_inference_caches_tokens_per_query_and_matches_uncached():
 
 
 def test_folded_inference_attention_equals_multihead_attention():
+    """The cached, folded inference path equals nn.MultiheadAttention's (the training path)."""
     _, fused = make(3)
     z = torch.randn(2, 50, 32)
     v, m = history()
+    m[0, :5] = False
     with torch.no_grad():
-        tokens = fused.encoder(v, m)
-        ref, _ = fused.cross_attn(z, tokens, tokens, need_weights=False)
-        ours = fused._folded_attention(z, *fused._fold_attention(tokens))
+        fused.alpha_f.fill_(1.0)
+    fused.set_force_context(v, m)
+    with torch.no_grad():
+        ours = fused(z)
+    with torch.enable_grad():
+        ref = fused(z)
     assert torch.allclose(ours, ref, atol=1e-5, rtol=1e-5)

@@ -31,10 +31,9 @@ import pinocchio as pin
 import scipy.linalg
 import scipy.signal
 
+from fwbc.estimation.features import arm_model
 from fwbc.estimation.hsr_force import EstimatorOutput
-from fwbc.robot.description import ARM_JOINT_NAMES
 from fwbc.robot.interface import ProprioSample
-from fwbc.robot.pin_model import PinRobot
 
 CONTROL_DT_S = 0.005
 
@@ -47,18 +46,6 @@ class GMOConfig:
     acc_filter_hz: float = 10.0  # causal low-pass of the accelerometer in the observer
     rank_tol: float = 1e-6
     subsample: int = 2
-
-
-def arm_model() -> tuple[pin.Model, pin.Data]:
-    """The arm fixed to B: every other joint locked at its neutral / nominal value."""
-    full = PinRobot.build().model
-    keep = {full.getJointId(n) for n in ARM_JOINT_NAMES}
-    lock = [j for j in range(1, full.njoints) if j not in keep]
-    q_ref = pin.neutral(full)
-    q_ref[full.joints[full.getJointId("gripper_left")].idx_q] = 0.02
-    q_ref[full.joints[full.getJointId("gripper_right")].idx_q] = 0.02
-    reduced = pin.buildReducedModel(full, lock, q_ref)
-    return reduced, reduced.createData()
 
 
 class ArmRegressor:

@@ -169,7 +169,7 @@ class HSRForce:
             tau_prev = self._tau_prev if self._tau_prev is not None else np.asarray(s.arm_tau_meas, dtype=np.float64)
             xh, xs = features_from_sample(s, tau_prev)
             tau_meas = np.asarray(s.arm_tau_meas, dtype=np.float64)
-        except (ValueError, TypeError):
+        except (ValueError, TypeError, RuntimeError, IndexError):  # wrong sizes reach numpy / Pinocchio
             xh = None
         # wrong sizes (a missing joint) or any NaN/inf: invalid, and the experts' state is untouched
         if (

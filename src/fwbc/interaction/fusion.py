@@ -148,9 +148,22 @@ class ForceFusedOutProj(nn.Linear):
             return z + (self.alpha_f * g * attn).to(z.dtype)
         if self._token_cache is None:  # inference: once per query, reused by every denoising step
             tokens = self.encoder(values.to(enc_dtype), mask)
-            self._token_cache = (*self._fold_attention(tokens), self._gate(tokens, mask))
-        q_fold, q_bias, v_fold, g = self._token_cache
-        return z + (self.alpha_f * g * self._folded_attention(z.to(enc_dtype), q_fold, q_bias, v_fold)).to(z.dtype)
+            q_fold, q_bias, v_fold = self._fold_attention(tokens)
+            scale = self.alpha_f * self._gate(tokens, mask)  # (B, 1, 1): α_f · g_t folded into the values
+            b, w, h, n = q_fold.shape
+            self._token_cache = (
+                q_fold.reshape(b, w, h * n),
+                q_bias[:, None],
+                (scale[..., None] * v_fold).reshape(b, h * n, w),
+                scale * self.cross_attn.out_proj.bias,
+                h,
+                n,
+            )
+        q_fold, q_bias, v_fold, bias, h, n = self._token_cache
+        zc = z.to(enc_dtype)
+        scores = (zc @ q_fold).view(z.shape[0], -1, h, n) + q_bias  # (B, T, H, N)
+        out = scores.softmax(dim=-1).flatten(2) @ v_fold + bias
+        return z + out.to(z.dtype)
 
     def _gate(self, tokens: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         present = mask.any(dim=1).to(tokens.dtype)[:, None, None]  # (B, 1, 1)
@@ -175,13 +188,6 @@ class ForceFusedOutProj(nn.Linear):
         q_bias = torch.einsum("hd,bnhd->bhn", bq.view(h, d), k) * scale  # (B, H, N)
         v_fold = torch.einsum("bnhd,ohd->bhno", v, ca.out_proj.weight.view(w, h, d))  # (B, H, N, W)
         return q_fold, q_bias, v_fold
-
-    def _folded_attention(self, z, q_fold, q_bias, v_fold):
-        b, w, h, n = q_fold.shape
-        scores = (z @ q_fold.reshape(b, w, h * n)).view(b, -1, h, n) + q_bias[:, None]  # (B, T, H, N)
-        attn = scores.softmax(dim=-1)
-        out = attn.reshape(b, -1, h * n) @ v_fold.reshape(b, h * n, w)
-        return out + self.cross_attn.out_proj.bias
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
         return super().forward(self.fuse(z))

@@ -85,7 +85,8 @@ def split_episodes(n_episodes: int, heldout_fraction: float = 0.2) -> tuple[list
 
 
 class PolicyDataset(torch.utils.data.Dataset):
-    """LeRobot frames with action chunks and both force histories."""
+    """LeRobot frames with action chunks and both force histories (the estimated one unless
+    `with_estimated=False`, for runs that do not use it)."""
 
     def __init__(
         self,
@@ -95,6 +96,7 @@ class PolicyDataset(torch.utils.data.Dataset):
         estimator: str | os.PathLike | None = None,
         fps: int = 15,
         progress: bool = True,
+        with_estimated: bool = True,
     ):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -107,7 +109,7 @@ class PolicyDataset(torch.utils.data.Dataset):
             episodes=episodes,
             delta_timestamps={"action": [i / fps for i in range(chunk_size)]},
         )
-        self.est = estimated_histories(root, estimator, progress=progress)
+        self.est = estimated_histories(root, estimator, progress=progress) if with_estimated else None
 
     @property
     def meta(self):
@@ -118,6 +120,8 @@ class PolicyDataset(torch.utils.data.Dataset):
 
     def __getitem__(self, i: int) -> dict:
         item = self.lerobot[i]
+        if self.est is None:
+            return item
         ep, j = int(item["fwbc_episode"].reshape(-1)[0]), int(item["frame_index"])
         if ep not in self.est:
             raise PolicyDataError(f"frame {i}: episode {ep} has no estimated history")

@@ -41,12 +41,16 @@ def eval_offline(
     batch_size: int = 32,
     seed: int = 0,
     progress: bool = True,
+    estimator: str | os.PathLike | None = None,
 ) -> dict:
     policy, pre, post = load_policy(checkpoint)
     cfg = policy.config
-    probe = PolicyDataset(data, 1, progress=progress)
+    probe = PolicyDataset(data, 1, progress=progress, with_estimated=False)
     _, test_eps = split_episodes(probe.meta.total_episodes, heldout_fraction)
-    ds = PolicyDataset(data, cfg.chunk_size, episodes=test_eps, progress=False)
+    est = cfg.force_source == "estimated"
+    ds = PolicyDataset(
+        data, cfg.chunk_size, episodes=test_eps, estimator=estimator, progress=progress, with_estimated=est
+    )
     idx = list(range(0, len(ds), stride))
     loader = torch.utils.data.DataLoader(torch.utils.data.Subset(ds, idx), batch_size=batch_size, shuffle=False)
     gen = torch.Generator().manual_seed(seed)

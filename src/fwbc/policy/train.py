@@ -48,6 +48,7 @@ class TrainArgs:
     resume: bool = False
     estimator: str | None = None
     pretrained: str | None = None  # a π0.5 / pi05_force checkpoint to start from (strictly loaded)
+    tokenizer: str | None = None  # tokenizer name or folder (default: tiny → bundled, pi05 → PaliGemma's)
     progress: bool = True
 
 
@@ -158,7 +159,7 @@ def train(args: TrainArgs) -> Path:
         raise FileExistsError(f"{last} exists: pass --resume to continue it, or choose another --out")
     accelerator = Accelerator(cpu=not torch.cuda.is_available())
     torch.manual_seed(args.seed)
-    probe = PolicyDataset(args.data, 1, progress=args.progress)
+    probe = PolicyDataset(args.data, 1, progress=args.progress, with_estimated=False)
     train_eps, _ = split_episodes(probe.meta.total_episodes, args.heldout_fraction)
     start_step = 0
     if args.resume and last.exists():
@@ -169,14 +170,22 @@ def train(args: TrainArgs) -> Path:
         cfg = policy.config
         start_step = int(state["step"])
     else:
-        cfg = make_config(args.preset, args.force, device=str(accelerator.device))
+        extra = {"tokenizer_name": args.tokenizer} if args.tokenizer else {}
+        cfg = make_config(args.preset, args.force, device=str(accelerator.device), **extra)
         set_features(cfg, probe.meta)
         policy = PI05ForcePolicy(cfg)
         if args.pretrained:
             from safetensors.torch import load_file as load_weights
 
             load_strict(policy, load_weights(str(Path(args.pretrained) / "model.safetensors")), args.pretrained)
-    ds = PolicyDataset(args.data, cfg.chunk_size, episodes=train_eps, estimator=args.estimator, progress=False)
+    ds = PolicyDataset(
+        args.data,
+        cfg.chunk_size,
+        episodes=train_eps,
+        estimator=args.estimator,
+        progress=args.progress,
+        with_estimated=cfg.force_source == "estimated",
+    )
     stats = probe.meta.stats
     if start_step == 0:
         _fit_force_normalisation(policy, ds, cfg)
