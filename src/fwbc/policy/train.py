@@ -31,6 +31,7 @@ from fwbc.policy.configuration_pi05_force import PI05ForceConfig, force_keys, ti
 from fwbc.policy.data import PolicyDataset, split_episodes
 
 ACTION_GROUPS = {"arm": list(range(0, 6)), "gripper": [6], "base": [7, 8, 9]}
+SHIPPED_DIR = Path(__file__).resolve().parent / "checkpoints"  # tiny_{none,estimated,gt}/
 
 
 @dataclass
@@ -116,11 +117,13 @@ def save_checkpoint(out: Path, policy, optimizer, scheduler, step: int, args: Tr
 
 def load_policy(checkpoint: str | os.PathLike):
     """(policy, preprocessor, postprocessor) from a `fwbc policy train` checkpoint folder
-    (OUT, OUT/last or OUT/last/pretrained_model)."""
+    (OUT, OUT/last or OUT/last/pretrained_model), or a shipped one by name ("tiny_estimated", …)."""
     from fwbc.policy.modeling_pi05_force import PI05ForcePolicy
     from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
 
     p = Path(checkpoint)
+    if not p.exists() and (SHIPPED_DIR / str(checkpoint)).exists():
+        p = SHIPPED_DIR / str(checkpoint)
     for cand in (p, p / "pretrained_model", p / "last" / "pretrained_model"):
         if (cand / "model.safetensors").exists() and (cand / "dataset_stats.safetensors").exists():
             p = cand
@@ -141,9 +144,9 @@ def _fit_force_normalisation(policy, ds: PolicyDataset, cfg: PI05ForceConfig) ->
         vals = torch.cat([torch.from_numpy(v) for v, _ in ds.est.values()])
         mask = torch.cat([torch.from_numpy(m) for _, m in ds.est.values()])
     else:
-        col = ds.lerobot.hf_dataset
-        vals = torch.as_tensor(col[vk]).float().reshape(-1, cfg.force_k, cfg.force_channels)
-        mask = torch.as_tensor(col[mk]).bool().reshape(-1, cfg.force_k)
+        col = ds.lerobot.hf_dataset  # the stored ground-truth histories of the training episodes
+        vals = torch.stack([torch.as_tensor(x) for x in col[vk]]).float().reshape(-1, cfg.force_k, cfg.force_channels)
+        mask = torch.stack([torch.as_tensor(x) for x in col[mk]]).bool().reshape(-1, cfg.force_k)
     policy.fusion.encoder.fit_normalisation(vals, mask)
 
 
