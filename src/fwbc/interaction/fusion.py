@@ -137,33 +137,49 @@ class ForceFusedOutProj(nn.Linear):
         """Z̃ = Z + α_f · g_t · CA(Z, tokens); Z unchanged without a context."""
         if self._context is None:
             return z
-        values, mask = self._context
-        if values.shape[0] != z.shape[0]:
-            raise ValueError(f"force context batch {values.shape[0]} != action batch {z.shape[0]}")
+        values, mask = self._checked_context(z)
         enc_dtype = self.encoder.to_tokens.weight.dtype
         if torch.is_grad_enabled():  # training: the plain, differentiable path
             tokens = self.encoder(values.to(enc_dtype), mask)
             g = self._gate(tokens, mask)
             attn, _ = self.cross_attn(z.to(enc_dtype), tokens, tokens, need_weights=False)
             return z + (self.alpha_f * g * attn).to(z.dtype)
-        if self._token_cache is None:  # inference: once per query, reused by every denoising step
+        q_fold, q_bias, v_fold, bias, _, _, h, n = self._inference_cache()
+        scores = torch.baddbmm(q_bias, z.to(enc_dtype), q_fold)
+        attn = scores.view(z.shape[0], -1, h, n).softmax(dim=-1).view(scores.shape)
+        return z + torch.baddbmm(bias, attn, v_fold).to(z.dtype)
+
+    def _checked_context(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        values, mask = self._context
+        if values.shape[0] != z.shape[0]:
+            raise ValueError(f"force context batch {values.shape[0]} != action batch {z.shape[0]}")
+        return values, mask
+
+    @torch.no_grad()
+    def _inference_cache(self):
+        """Per-query constants, computed once and reused by every denoising step: force tokens, the
+        folded attention (`_fold_attention`), α_f · g_t folded into the values, and the values also
+        pushed through this Linear's weight (so `forward` needs no separate fused input)."""
+        if self._token_cache is None:
+            values, mask = self._context
+            enc_dtype = self.encoder.to_tokens.weight.dtype
             tokens = self.encoder(values.to(enc_dtype), mask)
             q_fold, q_bias, v_fold = self._fold_attention(tokens)
-            scale = self.alpha_f * self._gate(tokens, mask)  # (B, 1, 1): α_f · g_t folded into the values
+            scale = self.alpha_f * self._gate(tokens, mask)  # (B, 1, 1)
             b, w, h, n = q_fold.shape
+            v = (scale[..., None] * v_fold).reshape(b, h * n, w)
+            bias = scale * self.cross_attn.out_proj.bias  # (B, 1, W)
             self._token_cache = (
                 q_fold.reshape(b, w, h * n),
-                q_bias[:, None],
-                (scale[..., None] * v_fold).reshape(b, h * n, w),
-                scale * self.cross_attn.out_proj.bias,
+                q_bias.reshape(b, 1, h * n),
+                v,
+                bias,
+                v @ self.weight.T.to(enc_dtype),
+                bias @ self.weight.T.to(enc_dtype),
                 h,
                 n,
             )
-        q_fold, q_bias, v_fold, bias, h, n = self._token_cache
-        zc = z.to(enc_dtype)
-        scores = (zc @ q_fold).view(z.shape[0], -1, h, n) + q_bias  # (B, T, H, N)
-        out = scores.softmax(dim=-1).flatten(2) @ v_fold + bias
-        return z + out.to(z.dtype)
+        return self._token_cache
 
     def _gate(self, tokens: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         present = mask.any(dim=1).to(tokens.dtype)[:, None, None]  # (B, 1, 1)
@@ -190,4 +206,11 @@ class ForceFusedOutProj(nn.Linear):
         return q_fold, q_bias, v_fold
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
-        return super().forward(self.fuse(z))
+        if self._context is None or torch.is_grad_enabled() or z.dtype != self.weight.dtype or z.dim() != 3:
+            return super().forward(self.fuse(z))
+        # inference: Linear(Z + A(Z)) = Linear(Z) + A(Z) Wᵀ, with A's values already through Wᵀ
+        self._checked_context(z)
+        q_fold, q_bias, _, _, v_out, bias_out, h, n = self._inference_cache()
+        scores = torch.baddbmm(q_bias, z, q_fold)  # (B, T, H·N)
+        attn = scores.view(z.shape[0], -1, h, n).softmax(dim=-1).view(scores.shape)
+        return torch.baddbmm(nn.functional.linear(z, self.weight, self.bias) + bias_out, attn, v_out)
