@@ -61,3 +61,42 @@ def test_train_refuses_missing_data(tmp_path, capsys):
 def test_load_policy_refuses_missing_checkpoint(tmp_path):
     with pytest.raises(FileNotFoundError):
         load_policy(tmp_path)
+
+
+def test_lerobots_own_training_script_trains_pi05_force(policy_dataset, tmp_path):
+    """`lerobot-train --policy.type=pi05_force` (the third-party plugin) runs on our dataset (gt force)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).parent / "lerobot-train"
+    out = tmp_path / "lerobot_run"
+    args = [
+        str(exe),
+        "--policy.type=pi05_force",
+        "--policy.force_source=gt",
+        "--policy.size_preset=tiny",
+        "--policy.tokenizer_name=fwbc:tiny",
+        "--policy.image_resolution=[48,48]",
+        "--policy.chunk_size=15",
+        "--policy.n_action_steps=8",
+        "--policy.tokenizer_max_length=64",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--dataset.repo_id=fwbc/wlarm_sim",
+        f"--dataset.root={policy_dataset / 'lerobot'}",
+        "--batch_size=2",
+        "--steps=2",
+        "--save_freq=2",
+        "--num_workers=0",
+        f"--output_dir={out}",
+        "--wandb.enable=false",
+    ]
+    res = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    ck = out / "checkpoints" / "last" / "pretrained_model"
+    assert (ck / "model.safetensors").exists()
+    from fwbc.policy.modeling_pi05_force import PI05ForcePolicy
+
+    policy = PI05ForcePolicy.from_pretrained(ck, local_files_only=True)  # strict: every key present
+    assert policy.config.force_source == "gt"
