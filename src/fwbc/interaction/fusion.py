@@ -144,7 +144,7 @@ class ForceFusedOutProj(nn.Linear):
             g = self._gate(tokens, mask)
             attn, _ = self.cross_attn(z.to(enc_dtype), tokens, tokens, need_weights=False)
             return z + (self.alpha_f * g * attn).to(z.dtype)
-        q_fold, q_bias, v_fold, bias, _, _, h, n = self._inference_cache()
+        q_fold, q_bias, v_fold, bias, _, _, _, h, n, _ = self._inference_cache()
         scores = torch.baddbmm(q_bias, z.to(enc_dtype), q_fold)
         attn = scores.view(z.shape[0], -1, h, n).softmax(dim=-1).view(scores.shape)
         return z + torch.baddbmm(bias, attn, v_fold).to(z.dtype)
@@ -158,8 +158,9 @@ class ForceFusedOutProj(nn.Linear):
     @torch.no_grad()
     def _inference_cache(self):
         """Per-query constants, computed once and reused by every denoising step: force tokens, the
-        folded attention (`_fold_attention`), α_f · g_t folded into the values, and the values also
-        pushed through this Linear's weight (so `forward` needs no separate fused input)."""
+        folded attention (`_fold_attention`), α_f · g_t folded into the values, the values pushed
+        through this Linear's weight, and [Wᵀ | folded queries] so that one matmul per step gives
+        both Linear(Z) and the attention scores (`forward` needs no separate fused input)."""
         if self._token_cache is None:
             values, mask = self._context
             enc_dtype = self.encoder.to_tokens.weight.dtype
@@ -169,15 +170,21 @@ class ForceFusedOutProj(nn.Linear):
             b, w, h, n = q_fold.shape
             v = (scale[..., None] * v_fold).reshape(b, h * n, w)
             bias = scale * self.cross_attn.out_proj.bias  # (B, 1, W)
+            q_fold, q_bias = q_fold.reshape(b, w, h * n), q_bias.reshape(b, 1, h * n)
+            w_t = self.weight.T.to(enc_dtype)
+            lin_bias = bias @ w_t + (self.bias.to(enc_dtype) if self.bias is not None else 0.0)  # (B, 1, out)
             self._token_cache = (
-                q_fold.reshape(b, w, h * n),
-                q_bias.reshape(b, 1, h * n),
+                q_fold,
+                q_bias,
                 v,
                 bias,
-                v @ self.weight.T.to(enc_dtype),
-                bias @ self.weight.T.to(enc_dtype),
+                v @ w_t,  # the values through this Linear: (B, H·N, out)
+                # one matmul per step gives the plain projection and the attention scores together
+                torch.cat([w_t.expand(b, -1, -1), q_fold], dim=2),
+                torch.cat([lin_bias, q_bias], dim=2),
                 h,
                 n,
+                bool((scale == 0).all()),  # α_f = 0 or no valid sample: exactly the plain Linear
             )
         return self._token_cache
 
@@ -206,11 +213,20 @@ class ForceFusedOutProj(nn.Linear):
         return q_fold, q_bias, v_fold
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
-        if self._context is None or torch.is_grad_enabled() or z.dtype != self.weight.dtype or z.dim() != 3:
+        enc_dtype = self.encoder.to_tokens.weight.dtype
+        if (
+            self._context is None
+            or torch.is_grad_enabled()
+            or z.dim() != 3
+            or not z.dtype == self.weight.dtype == enc_dtype
+        ):
             return super().forward(self.fuse(z))
         # inference: Linear(Z + A(Z)) = Linear(Z) + A(Z) Wᵀ, with A's values already through Wᵀ
         self._checked_context(z)
-        q_fold, q_bias, _, _, v_out, bias_out, h, n = self._inference_cache()
-        scores = torch.baddbmm(q_bias, z, q_fold)  # (B, T, H·N)
-        attn = scores.view(z.shape[0], -1, h, n).softmax(dim=-1).view(scores.shape)
-        return torch.baddbmm(nn.functional.linear(z, self.weight, self.bias) + bias_out, attn, v_out)
+        *_, v_out, w_cat, b_cat, h, n, inert = self._inference_cache()
+        if inert:
+            return super().forward(z)
+        both = torch.baddbmm(b_cat, z, w_cat)  # (B, T, out + H·N): Linear(Z) + α_f g b_o Wᵀ | scores
+        base, scores = both.split((self.out_features, h * n), dim=2)
+        attn = scores.unflatten(2, (h, n)).softmax(dim=-1).flatten(2)
+        return torch.baddbmm(base, attn, v_out)
