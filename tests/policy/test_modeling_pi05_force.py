@@ -160,3 +160,15 @@ def test_real_size_pi05_base_keys_load_with_only_force_modules_missing():
     assert key_problems(sorted(ours - base), [], checkpoint_has_force=False) == []
     assert key_problems(sorted(ours - base), [], checkpoint_has_force=True)
     assert key_problems([], ["model.x"], checkpoint_has_force=False)
+
+
+def test_a_pi05_config_is_upgraded_with_force_defaults():
+    from lerobot.policies.pi05.configuration_pi05 import PI05Config
+
+    from fwbc.policy.modeling_pi05_force import upgrade_config
+
+    base = PI05Config(device="cpu", chunk_size=20, n_action_steps=10)
+    up = upgrade_config(base, force_source="gt")
+    assert isinstance(up, PI05ForceConfig) and up.type == "pi05_force"
+    assert (up.chunk_size, up.n_action_steps, up.paligemma_variant) == (20, 10, "gemma_2b")
+    assert up.force_source == "gt" and up.force_k == 13 and up.size_preset == "pi05"

@@ -216,10 +216,13 @@ class PI05ForcePolicy(PI05Policy):
         revision: str | None = None,
         cache_dir: str | Path | None = None,
         strict: bool = True,
+        force_overrides: dict | None = None,
         **kwargs,
     ) -> PI05ForcePolicy:
         """Load π0.5 or pi05_force weights; raise CheckpointMismatchError on anything but the
-        expected missing force modules (a π0.5 checkpoint) or an exact match (pi05_force)."""
+        expected missing force modules (a π0.5 checkpoint) or an exact match (pi05_force).
+        `force_overrides` (e.g. {"force_source": "gt"}) set force fields when upgrading a π0.5
+        config; other keyword arguments of LeRobot's signature are accepted and ignored."""
         if pretrained_name_or_path is None:
             raise ValueError("pretrained_name_or_path is required")
         try:
@@ -246,7 +249,7 @@ class PI05ForcePolicy(PI05Policy):
                 raise CheckpointMismatchError(
                     f"{pretrained_name_or_path} is a {type(config).__name__}, not a π0.5 / pi05_force checkpoint"
                 )
-            config = upgrade_config(config, **kwargs.pop("force_overrides", {}))
+            config = upgrade_config(config, **(force_overrides or {}))
         policy = cls(config)
         load_strict(policy, state, str(pretrained_name_or_path))
         policy.eval()
