@@ -51,6 +51,21 @@ def test_streaming_equals_batch(trained):
     np.testing.assert_allclose(np.array([o.alpha for o in outs]), batch["alpha"], atol=1e-9)
 
 
+def test_streaming_equals_batch_with_a_delayed_torque_history(trained):
+    est, _, touch, _ = trained
+    import dataclasses
+
+    from fwbc.estimation.hsr_force import HSRForce
+
+    delayed = HSRForce(est.net)
+    delayed.cfg = dataclasses.replace(est.cfg, hist_delay_ticks=7)  # same weights, 35 ms late torque input
+    delayed.reset()
+    batch = delayed.run(touch)
+    outs = [delayed.step(s) for s in samples_from_stream(touch)]
+    np.testing.assert_allclose(np.array([o.tau_ext_nm for o in outs]), batch["tau_ext_hat"], atol=1e-9)
+    assert not np.allclose(batch["tau_ext_hat"], est.run(touch)["tau_ext_hat"])
+
+
 def test_bad_samples_are_flagged_and_do_not_poison_the_state(trained):
     est, _, touch, _ = trained
     samples = list(samples_from_stream(touch))[:50]

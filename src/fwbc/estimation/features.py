@@ -65,9 +65,12 @@ def gravity_dir_b(quat_wxyz: np.ndarray) -> np.ndarray:
     return -np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)
 
 
-def features_from_stream(st: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """(hist (T, 30), state (T, 33)) float32 from a stream dict (fwbc.data.stream.read_stream)."""
-    tau_prev = np.vstack([st["arm_tau_meas"][:1], st["arm_tau_meas"][:-1]])
+def features_from_stream(st: dict[str, np.ndarray], delay_ticks: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(hist (T, 30), state (T, 39)) float32 from a stream dict (fwbc.data.stream.read_stream).
+    The history expert's torque input is τ_meas `delay_ticks` ticks earlier (the first reading
+    before that)."""
+    tau = st["arm_tau_meas"]
+    tau_prev = tau[np.maximum(np.arange(len(tau)) - delay_ticks, 0)]
     hist = np.concatenate(
         [tau_prev, st["arm_tau_cmd"], st["arm_q"], st["arm_dq"], st["imu_gyro"], st["imu_acc"]], axis=1
     )

@@ -18,6 +18,7 @@ the batch form (`run`) runs PyTorch's LSTM over the whole episode; a test proves
 
 from __future__ import annotations
 
+import collections
 import copy
 import json
 import math
@@ -48,6 +49,7 @@ class HSRForceConfig:
     seed: int = 0
     gate_quantile: float = 0.95
     gate_hi_factor: float = 1.6
+    hist_delay_ticks: int = 1  # the history expert reads τ_meas this many ticks late
     robot: str = ROBOT_ID
     hist_dim: int = HIST_DIM
     state_dim: int = STATE_DIM
@@ -162,11 +164,14 @@ class HSRForce:
     def reset(self) -> None:
         self._cell_h.reset()
         self._cell_s.reset()
-        self._tau_prev: np.ndarray | None = None  # the first step uses its own reading
+        self._tau_first: np.ndarray | None = None  # used until `hist_delay_ticks` readings exist
+        self._tau_past: collections.deque = collections.deque(maxlen=self.cfg.hist_delay_ticks)
 
     def step(self, s: ProprioSample) -> EstimatorOutput:
         try:
-            tau_prev = self._tau_prev if self._tau_prev is not None else np.asarray(s.arm_tau_meas, dtype=np.float64)
+            tau_now = np.asarray(s.arm_tau_meas, dtype=np.float64)
+            full = len(self._tau_past) == self._tau_past.maxlen
+            tau_prev = self._tau_past[0] if full else (self._tau_first if self._tau_first is not None else tau_now)
             xh, xs = features_from_sample(s, tau_prev)
             tau_meas = np.asarray(s.arm_tau_meas, dtype=np.float64)
         except (ValueError, TypeError, RuntimeError, IndexError):  # wrong sizes reach numpy / Pinocchio
@@ -183,12 +188,14 @@ class HSRForce:
         t_hist = self._cell_h.step((xh - self._hm) / self._hs) * self._ts + self._tm
         t_state = self._cell_s.step((xs - self._sm) / self._ss) * self._ts + self._tm
         tau, alpha = combine(tau_meas, t_hist, t_state, self.r_lo, self.r_hi, self.mode)
-        self._tau_prev = tau_meas
+        if self._tau_first is None:
+            self._tau_first = tau_meas
+        self._tau_past.append(tau_meas)
         return EstimatorOutput(tau, float(alpha), True)
 
     @torch.no_grad()
     def experts(self, st: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        hist, state = features_from_stream(st)
+        hist, state = features_from_stream(st, self.cfg.hist_delay_ticks)
         th, ts = self.net(torch.from_numpy(hist)[None].double(), torch.from_numpy(state)[None].double())
         return th[0].numpy(), ts[0].numpy()
 
@@ -245,13 +252,13 @@ class HSRForce:
 
 
 # ---- training --------------------------------------------------------------------------------------
-def load_episodes(stream_paths: list[Path]) -> list[dict[str, np.ndarray]]:
+def load_episodes(stream_paths: list[Path], delay_ticks: int = 1) -> list[dict[str, np.ndarray]]:
     from fwbc.data.stream import read_stream
 
     eps = []
     for p in stream_paths:
         st = read_stream(p)
-        hist, state = features_from_stream(st)
+        hist, state = features_from_stream(st, delay_ticks)
         eps.append(
             {
                 "hist": hist,
@@ -270,7 +277,7 @@ def train_hsr_force(
     cfg = cfg or HSRForceConfig()
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    train = [e for e in load_episodes(train_streams) if len(e["tau"]) >= cfg.chunk_ticks]
+    train = [e for e in load_episodes(train_streams, cfg.hist_delay_ticks) if len(e["tau"]) >= cfg.chunk_ticks]
     if not train:
         raise ValueError(f"no training episode is at least {cfg.chunk_ticks} ticks long")
     net = HSRForceNet(cfg)
@@ -312,7 +319,7 @@ def train_hsr_force(
         sched.step()
         bar.set_postfix(loss=f"{loss.item():.4f}")
     est = HSRForce(net.double())
-    fit_gate(est, load_episodes(val_streams) if val_streams else train, cfg)
+    fit_gate(est, load_episodes(val_streams, cfg.hist_delay_ticks) if val_streams else train, cfg)
     return est
 
 
