@@ -227,6 +227,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             estimator=args.estimator,
             pretrained=args.pretrained,
             tokenizer=args.tokenizer,
+            gradient_checkpointing=args.gradient_checkpointing,
             num_workers=args.workers,
         )
     )
@@ -347,6 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--pretrained", default=None, help="π0.5 / pi05_force weights to start from (strict)")
     pt.add_argument("--workers", type=int, default=0, help="data-loader worker processes")
     pt.add_argument("--tokenizer", default=None, help="tokenizer name or local folder (pi05 preset: PaliGemma's)")
+    pt.add_argument("--gradient-checkpointing", action="store_true", help="recompute activations (pi05 on one GPU)")
     pt.set_defaults(func=_policy_train)
     pe = pol.add_parser("eval-offline", help="held-out flow-matching loss and action error per group")
     pe.add_argument("--runs", required=True, help="a checkpoint, or a folder of runs (e.g. none/ estimated/ gt/)")

@@ -50,6 +50,7 @@ class TrainArgs:
     estimator: str | None = None
     pretrained: str | None = None  # a π0.5 / pi05_force checkpoint to start from (strictly loaded)
     tokenizer: str | None = None  # tokenizer name or folder (default: tiny → bundled, pi05 → PaliGemma's)
+    gradient_checkpointing: bool = False  # recompute activations in backward (needed for pi05 on one GPU)
     progress: bool = True
 
 
@@ -152,6 +153,7 @@ def _fit_force_normalisation(policy, ds: PolicyDataset, cfg: PI05ForceConfig) ->
 
 def train(args: TrainArgs) -> Path:
     from accelerate import Accelerator
+    from accelerate.utils import DistributedDataParallelKwargs
 
     from fwbc.policy.modeling_pi05_force import PI05ForcePolicy, load_strict
     from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
@@ -160,7 +162,9 @@ def train(args: TrainArgs) -> Path:
     last = out / "last"
     if last.exists() and not args.resume:
         raise FileExistsError(f"{last} exists: pass --resume to continue it, or choose another --out")
-    accelerator = Accelerator(cpu=not torch.cuda.is_available())
+    # unused parameters exist by design (PaliGemma's LM head; the force modules with --force none)
+    ddp = DistributedDataParallelKwargs(find_unused_parameters=True)
+    accelerator = Accelerator(cpu=not torch.cuda.is_available(), kwargs_handlers=[ddp])
     torch.manual_seed(args.seed)
     probe = PolicyDataset(args.data, 1, progress=args.progress, with_estimated=False)
     train_eps, _ = split_episodes(probe.meta.total_episodes, args.heldout_fraction)
@@ -174,6 +178,7 @@ def train(args: TrainArgs) -> Path:
         start_step = int(state["step"])
     else:
         extra = {"tokenizer_name": args.tokenizer} if args.tokenizer else {}
+        extra["gradient_checkpointing"] = args.gradient_checkpointing
         cfg = make_config(args.preset, args.force, device=str(accelerator.device), **extra)
         set_features(cfg, probe.meta)
         policy = PI05ForcePolicy(cfg)
