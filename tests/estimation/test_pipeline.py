@@ -1,0 +1,53 @@
+"""`train_all` + `evaluate` end to end on a few real (short) collected episodes: every method and
+ablation row is produced, the split holds episodes out, and the table has the paper's columns."""
+
+import json
+
+import numpy as np
+import pytest
+
+from fwbc.cli import main
+from fwbc.estimation.pipeline import evaluate, find_episodes, split, train_all
+
+
+@pytest.fixture(scope="module")
+def est_data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("est_data")
+    for task, n, seed in (("excite", 3, 1), ("calib", 2, 2), ("touch", 2, 3), ("door", 2, 4)):
+        args = ["collect", "--task", task, "--episodes", str(n), "--seed", str(seed), "--no-cameras", "--no-lerobot"]
+        assert main([*args, "--out", str(root / task)]) == 0
+    return root
+
+
+def test_split_holds_out_the_last_episodes(est_data):
+    found = find_episodes(est_data)
+    assert {k: len(v) for k, v in found.items()} == {"excite": 3, "calib": 2, "touch": 2, "door": 2}
+    train, test = split(found, heldout=25)
+    for kind in found:
+        assert len(test[kind]) == 1 and test[kind][0] == found[kind][-1]
+        assert not set(map(str, (p for p, _ in test[kind]))) & set(map(str, (p for p, _ in train[kind])))
+
+
+def test_train_all_and_evaluate_produce_the_table(est_data, tmp_path):
+    ck = train_all(est_data, tmp_path / "ck", seeds=(0, 1), steps_scale=0.02, progress=False)
+    assert sorted(p.name for p in (ck / "hsr_force").iterdir()) == ["seed0", "seed1"]
+    res = evaluate(est_data, ck, progress=False)
+    rows = res["table"]
+    assert {
+        "GMO-SI",
+        "NEXT",
+        "DF-MLP",
+        "HSR-Force (state only)",
+        "HSR-Force (history only)",
+        "HSR-Force (dual + gate)",
+        "Oracle (sim)",
+    } <= set(rows)
+    assert res["heldout"] == {"excite": 1, "calib": 1, "touch": 1, "door": 1} and res["seeds"] == [0, 1]
+    oracle = rows["Oracle (sim)"]
+    json.dumps(res)  # serialisable as the CLI writes it
+    hsr = rows["HSR-Force (dual + gate)"]
+    for key in ("force_mae_zero_load_n", "tau_mae_all_free_nm", "touch_auc", "known_load_episode_mae_static_n"):
+        assert key in hsr and key in oracle
+    mean, sd = oracle["tau_mae_all_free_nm"]  # (mean, s.d. over seeds); one "seed" for the oracle
+    assert np.isfinite(mean) and mean < 0.2 and sd is None
+    assert hsr["tau_mae_all_free_nm"][1] is not None  # two seeds → an s.d.
