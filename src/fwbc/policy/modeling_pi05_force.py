@@ -187,10 +187,12 @@ class PI05ForcePolicy(PI05Policy):
                 f"{vk} must be {want} with mask {want[:2]}, got {tuple(values.shape)}, {tuple(mask.shape)}"
             )
         mask = mask.bool()
-        if not torch.isfinite(values[mask]).all():
-            raise ValueError(f"{vk}: non-finite values in samples marked valid")
-        device = next(self.fusion.parameters()).device
-        values = torch.where(mask[..., None], values, torch.zeros_like(values))  # masked samples never matter
+        finite = torch.isfinite(values)
+        if not bool(finite.all()):  # rare: only masked samples may be non-finite, and they become 0
+            if not bool((finite | ~mask[..., None]).all()):
+                raise ValueError(f"{vk}: non-finite values in samples marked valid")
+            values = torch.where(mask[..., None], values, torch.zeros_like(values))
+        device = self.fusion.weight.device
         self.fusion.set_force_context(values.to(device=device, dtype=torch.float32), mask.to(device))
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean"):
