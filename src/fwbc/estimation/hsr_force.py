@@ -40,11 +40,11 @@ ROBOT_ID = "fwbc_m20_arm_sim"
 
 @dataclass(frozen=True)
 class HSRForceConfig:
-    hidden: int = 48
+    hidden: int = 64
     chunk_ticks: int = 250
     burn_in_ticks: int = 50
     batch: int = 16
-    steps: int = 1500
+    steps: int = 3000
     lr: float = 5e-3
     seed: int = 0
     gate_quantile: float = 0.95
