@@ -28,7 +28,7 @@ def trained(tmp_path_factory):
     train = [record("excite", 6.0, s, d / f"tr{s}", progress=False).stream_path for s in (1, 2)]
     val = [record("excite", 4.0, 3, d / "val", progress=False).stream_path]
     touch = record("touch", 6.0, 4, d / "touch", progress=False).stream_path
-    cfg = HSRForceConfig(steps=300, batch=8, chunk_ticks=200, burn_in_ticks=50, seed=0)
+    cfg = HSRForceConfig(hidden=48, steps=300, batch=8, chunk_ticks=200, burn_in_ticks=50, seed=0)  # small, fast fit
     est = train_hsr_force(train, val, cfg, progress=False)
     return est, read_stream(val[0]), read_stream(touch), d
 
