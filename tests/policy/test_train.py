@@ -27,6 +27,13 @@ def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys):
     assert not torch.equal(w0, w1)  # training continued from the checkpoint
     enc = resumed.fusion.encoder
     assert enc.channel_std.min() > 0 and not torch.equal(enc.channel_std, torch.ones(2))  # fitted on the data
+    from fwbc.policy.data import estimated_histories
+
+    est = estimated_histories(policy_dataset, progress=False)  # episode 2 is held out
+    v = torch.cat([torch.from_numpy(est[e][0]) for e in (0, 1)])[
+        torch.cat([torch.from_numpy(est[e][1]) for e in (0, 1)])
+    ]
+    assert torch.allclose(enc.channel_mean, v.mean(0), atol=1e-5)  # training episodes only
 
     res_json = tmp_path / "eval.json"
     assert (

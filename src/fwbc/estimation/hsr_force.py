@@ -164,16 +164,13 @@ class HSRForce:
     def reset(self) -> None:
         self._cell_h.reset()
         self._cell_s.reset()
-        self._tau_first: np.ndarray | None = None  # used until `hist_delay_ticks` readings exist
+        # the last `hist_delay_ticks` readings; until it is full its oldest entry is the first reading
         self._tau_past: collections.deque = collections.deque(maxlen=self.cfg.hist_delay_ticks)
 
     def step(self, s: ProprioSample) -> EstimatorOutput:
         try:
-            tau_now = np.asarray(s.arm_tau_meas, dtype=np.float64)
-            full = len(self._tau_past) == self._tau_past.maxlen
-            tau_prev = self._tau_past[0] if full else (self._tau_first if self._tau_first is not None else tau_now)
-            xh, xs = features_from_sample(s, tau_prev)
             tau_meas = np.asarray(s.arm_tau_meas, dtype=np.float64)
+            xh, xs = features_from_sample(s, self._tau_past[0] if self._tau_past else tau_meas)
         except (ValueError, TypeError, RuntimeError, IndexError):  # wrong sizes reach numpy / Pinocchio
             xh = None
         # wrong sizes (a missing joint) or any NaN/inf: invalid, and the experts' state is untouched
@@ -188,8 +185,6 @@ class HSRForce:
         t_hist = self._cell_h.step((xh - self._hm) / self._hs) * self._ts + self._tm
         t_state = self._cell_s.step((xs - self._sm) / self._ss) * self._ts + self._tm
         tau, alpha = combine(tau_meas, t_hist, t_state, self.r_lo, self.r_hi, self.mode)
-        if self._tau_first is None:
-            self._tau_first = tau_meas
         self._tau_past.append(tau_meas)
         return EstimatorOutput(tau, float(alpha), True)
 

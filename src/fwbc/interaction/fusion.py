@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 from dataclasses import asdict, dataclass
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -78,6 +79,15 @@ class ForceTokenEncoder(nn.Module):
         return self.to_tokens(h[-1]).view(b, self.cfg.n_tokens, self.cfg.width)
 
 
+class _FoldedQuery(NamedTuple):
+    w_cat: torch.Tensor  # (B, W, out + H·N): [Wᵀ | folded queries]
+    b_cat: torch.Tensor  # (B, 1, out + H·N): [Linear bias + α_f g_t b_o Wᵀ | folded query bias]
+    v_out: torch.Tensor  # (B, H·N, out): α_f g_t · values · out_proj · Wᵀ
+    heads: int
+    tokens: int
+    inert: bool
+
+
 class ForceFusedOutProj(nn.Linear):
     """`nn.Linear` whose input is first fused with force tokens set by `set_force_context`."""
 
@@ -134,20 +144,16 @@ class ForceFusedOutProj(nn.Linear):
             self._token_cache = None
 
     def fuse(self, z: torch.Tensor) -> torch.Tensor:
-        """Z̃ = Z + α_f · g_t · CA(Z, tokens); Z unchanged without a context."""
+        """Z̃ = Z + α_f · g_t · CA(Z, tokens); Z unchanged without a context. The plain,
+        differentiable path (training, and the rare inference call `forward` cannot fold)."""
         if self._context is None:
             return z
         values, mask = self._checked_context(z)
         enc_dtype = self.encoder.to_tokens.weight.dtype
-        if torch.is_grad_enabled():  # training: the plain, differentiable path
-            tokens = self.encoder(values.to(enc_dtype), mask)
-            g = self._gate(tokens, mask)
-            attn, _ = self.cross_attn(z.to(enc_dtype), tokens, tokens, need_weights=False)
-            return z + (self.alpha_f * g * attn).to(z.dtype)
-        q_fold, q_bias, v_fold, bias, _, _, _, h, n, _ = self._inference_cache()
-        scores = torch.baddbmm(q_bias, z.to(enc_dtype), q_fold)
-        attn = scores.view(z.shape[0], -1, h, n).softmax(dim=-1).view(scores.shape)
-        return z + torch.baddbmm(bias, attn, v_fold).to(z.dtype)
+        tokens = self.encoder(values.to(enc_dtype), mask)
+        g = self._gate(tokens, mask)
+        attn, _ = self.cross_attn(z.to(enc_dtype), tokens, tokens, need_weights=False)
+        return z + (self.alpha_f * g * attn).to(z.dtype)
 
     def _checked_context(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         values, mask = self._context
@@ -156,11 +162,11 @@ class ForceFusedOutProj(nn.Linear):
         return values, mask
 
     @torch.no_grad()
-    def _inference_cache(self):
-        """Per-query constants, computed once and reused by every denoising step: force tokens, the
-        folded attention (`_fold_attention`), α_f · g_t folded into the values, the values pushed
-        through this Linear's weight, and [Wᵀ | folded queries] so that one matmul per step gives
-        both Linear(Z) and the attention scores (`forward` needs no separate fused input)."""
+    def _inference_cache(self) -> _FoldedQuery:
+        """Per-query constants, computed once and reused by every denoising step: the force tokens
+        folded into the attention (`_fold_attention`), α_f · g_t folded into the values, the values
+        pushed through this Linear's weight, and [Wᵀ | folded queries] so that one matmul per step
+        gives both Linear(Z) and the attention scores."""
         if self._token_cache is None:
             values, mask = self._context
             enc_dtype = self.encoder.to_tokens.weight.dtype
@@ -168,23 +174,16 @@ class ForceFusedOutProj(nn.Linear):
             q_fold, q_bias, v_fold = self._fold_attention(tokens)
             scale = self.alpha_f * self._gate(tokens, mask)  # (B, 1, 1)
             b, w, h, n = q_fold.shape
-            v = (scale[..., None] * v_fold).reshape(b, h * n, w)
-            bias = scale * self.cross_attn.out_proj.bias  # (B, 1, W)
-            q_fold, q_bias = q_fold.reshape(b, w, h * n), q_bias.reshape(b, 1, h * n)
-            w_t = self.weight.T.to(enc_dtype)
-            lin_bias = bias @ w_t + (self.bias.to(enc_dtype) if self.bias is not None else 0.0)  # (B, 1, out)
-            self._token_cache = (
-                q_fold,
-                q_bias,
-                v,
-                bias,
-                v @ w_t,  # the values through this Linear: (B, H·N, out)
-                # one matmul per step gives the plain projection and the attention scores together
-                torch.cat([w_t.expand(b, -1, -1), q_fold], dim=2),
-                torch.cat([lin_bias, q_bias], dim=2),
-                h,
-                n,
-                bool((scale == 0).all()),  # α_f = 0 or no valid sample: exactly the plain Linear
+            w_t = self.weight.T
+            v_out = (scale[..., None] * v_fold).reshape(b, h * n, w) @ w_t  # (B, H·N, out)
+            lin_bias = (scale * self.cross_attn.out_proj.bias) @ w_t + (self.bias if self.bias is not None else 0.0)
+            self._token_cache = _FoldedQuery(
+                w_cat=torch.cat([w_t.expand(b, -1, -1), q_fold.reshape(b, w, h * n)], dim=2),
+                b_cat=torch.cat([lin_bias, q_bias.reshape(b, 1, h * n)], dim=2),
+                v_out=v_out,
+                heads=h,
+                tokens=n,
+                inert=bool((scale == 0).all()),  # α_f = 0 or no valid sample: exactly the plain Linear
             )
         return self._token_cache
 
@@ -223,10 +222,10 @@ class ForceFusedOutProj(nn.Linear):
             return super().forward(self.fuse(z))
         # inference: Linear(Z + A(Z)) = Linear(Z) + A(Z) Wᵀ, with A's values already through Wᵀ
         self._checked_context(z)
-        *_, v_out, w_cat, b_cat, h, n, inert = self._inference_cache()
-        if inert:
+        c = self._inference_cache()
+        if c.inert:
             return super().forward(z)
-        both = torch.baddbmm(b_cat, z, w_cat)  # (B, T, out + H·N): Linear(Z) + α_f g b_o Wᵀ | scores
-        base, scores = both.split((self.out_features, h * n), dim=2)
-        attn = scores.unflatten(2, (h, n)).softmax(dim=-1).flatten(2)
-        return torch.baddbmm(base, attn, v_out)
+        both = torch.baddbmm(c.b_cat, z, c.w_cat)  # (B, T, out + H·N): Linear(Z) + α_f g b_o Wᵀ | scores
+        base, scores = both.split((self.out_features, c.heads * c.tokens), dim=2)
+        attn = scores.unflatten(2, (c.heads, c.tokens)).softmax(dim=-1).flatten(2)
+        return torch.baddbmm(base, attn, c.v_out)

@@ -112,7 +112,7 @@ def eval_offline(
         "force_source": cfg.force_source,
         "heldout_episodes": test_eps,
         "frames": frames,
-        "fm_loss": fm_losses and sum(fm_losses) / fm_n,
+        "fm_loss": sum(fm_losses) / fm_n if fm_n else float("nan"),
         "action_mae": mae,
     }
 

@@ -25,6 +25,7 @@ import torch
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pi05.configuration_pi05 import PI05Config
 from lerobot.policies.pi05.modeling_pi05 import PaliGemmaWithExpertModel, PI05Policy, PI05Pytorch
+from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
 from fwbc.interaction.fusion import ForceFusedOutProj, ForceTokenConfig
@@ -153,7 +154,7 @@ class PI05ForcePolicy(PI05Policy):
         if not isinstance(config, PI05ForceConfig):
             raise TypeError(f"PI05ForcePolicy needs a PI05ForceConfig, got {type(config).__name__}")
         # PI05Policy.__init__ builds PI05Pytorch; build ours instead, keeping everything else
-        _pretrained_policy_init(self, config)
+        PreTrainedPolicy.__init__(self, config)
         config.validate_features()
         self.config = config
         self.init_rtc_processor()
@@ -256,13 +257,6 @@ class PI05ForcePolicy(PI05Policy):
         load_strict(policy, state, str(pretrained_name_or_path))
         policy.eval()
         return policy
-
-
-def _pretrained_policy_init(policy: PI05ForcePolicy, config: PI05ForceConfig) -> None:
-    """PreTrainedPolicy.__init__ (config checks, nn.Module init) without PI05Policy's model build."""
-    from lerobot.policies.pretrained import PreTrainedPolicy
-
-    PreTrainedPolicy.__init__(policy, config)
 
 
 def upgrade_config(config: PI05Config, **force_overrides) -> PI05ForceConfig:

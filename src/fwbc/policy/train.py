@@ -138,14 +138,16 @@ def load_policy(checkpoint: str | os.PathLike):
 
 
 def _fit_force_normalisation(policy, ds: PolicyDataset, cfg: PI05ForceConfig) -> None:
+    """The encoder's channel statistics from the training episodes' histories (never held-out ones)."""
     if cfg.force_batch_keys is None:
         return
     vk, mk = force_keys(cfg.force_source)
+    col = ds.lerobot.hf_dataset  # only the training episodes
     if cfg.force_source == "estimated":
-        vals = torch.cat([torch.from_numpy(v) for v, _ in ds.est.values()])
-        mask = torch.cat([torch.from_numpy(m) for _, m in ds.est.values()])
+        episodes = {int(e) for e in torch.stack(list(col["fwbc_episode"])).flatten()}
+        vals = torch.cat([torch.from_numpy(ds.est[e][0]) for e in sorted(episodes)])
+        mask = torch.cat([torch.from_numpy(ds.est[e][1]) for e in sorted(episodes)])
     else:
-        col = ds.lerobot.hf_dataset  # the stored ground-truth histories of the training episodes
         vals = torch.stack([torch.as_tensor(x) for x in col[vk]]).float().reshape(-1, cfg.force_k, cfg.force_channels)
         mask = torch.stack([torch.as_tensor(x) for x in col[mk]]).bool().reshape(-1, cfg.force_k)
     policy.fusion.encoder.fit_normalisation(vals, mask)
