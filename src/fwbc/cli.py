@@ -118,7 +118,9 @@ def _estimator_eval(args: argparse.Namespace) -> int:
     from fwbc.eval.estimator_metrics import latex_table, markdown_table
     from fwbc.eval.plots import plot_door_estimate
 
-    res = evaluate(args.data, args.checkpoints, heldout=args.heldout, payload_kg=args.payload_kg)
+    res = evaluate(
+        args.data, args.checkpoints, heldout=args.heldout, payload_kg=args.payload_kg, known_load_dir=args.known_load
+    )
     md = markdown_table(res["table"])
     print(md)
     print(f"held-out episodes: {res['heldout']}, seeds {res['seeds']}")
@@ -310,6 +312,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--checkpoints", required=True)
     e.add_argument("--heldout", type=int, default=25)
     e.add_argument("--payload-kg", type=float, nargs="*", default=None, help="restrict known-load metrics")
+    e.add_argument(
+        "--known-load", default=None, help="folder of calibration recordings to use for the known-load columns instead"
+    )
     e.add_argument("--json", default=None)
     e.add_argument("--out", default="fwbc_out/estimator")
     e.set_defaults(func=_estimator_eval)

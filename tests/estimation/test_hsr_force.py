@@ -16,6 +16,8 @@ from fwbc.estimation.hsr_force import (
     HSRForceStepModule,
     export_torchscript,
     gate,
+    load_episodes,
+    normalised_residual,
     train_hsr_force,
 )
 from fwbc.estimation.replay import samples_from_stream
@@ -40,6 +42,47 @@ def test_training_fits_free_motion(trained):
     raw = np.abs(val["arm_tau_meas"][warm] - val["arm_tau_meas"][warm].mean(0)).mean()
     assert np.abs(out["tau_ext_hat"][warm]).mean() < 0.7 * raw  # well below predicting the mean torque
     assert 0 < est.r_lo < est.r_hi
+
+
+def test_gate_thresholds_are_free_motion_statistics_and_speed_aware(trained):
+    est, val, _, d = trained
+    # z_lo is the 95th percentile of the normalised residual on the held-back free-motion frames
+    (e,) = load_episodes(sorted((d / "val").rglob("*.parquet")))
+    _, ts = est.experts(e["stream"])
+    z = normalised_residual(
+        (e["tau"] - ts)[e["mask"]], np.linalg.norm(val["arm_dq"], axis=1)[e["mask"]], est.gate_scale
+    )
+    assert abs(np.mean(z > est.r_lo) - (1 - est.cfg.gate_quantile)) < 2 / len(z)
+    assert math.isclose(est.r_hi, est.cfg.gate_hi_factor * est.r_lo)
+    # σ_j(v) is the expert's free-motion spread: positive at rest; the same residual counts for
+    # less in fast motion wherever the fitted spread grows with speed
+    sigma0 = est.gate_scale[:, 0]
+    assert np.all(sigma0 > 0) and np.all(est.gate_scale[:, 1] >= 0)
+    r = 3 * est.r_lo * sigma0 / np.sqrt(6)  # ‖r ⊘ σ(0)‖ = 3 z_lo: far outside free motion at rest
+    at_rest, fast = (normalised_residual(r, v, est.gate_scale) for v in (0.0, 2.0))
+    assert at_rest > est.r_hi and gate(at_rest, est.r_lo, est.r_hi) == 1.0
+    assert (fast < at_rest) == bool(np.any(est.gate_scale[:, 1] > 0))
+
+
+def test_acceleration_feature_streaming_equals_batch_and_tracks():
+    from fwbc.estimation.features import ACC_LPF_BETA, CONTROL_DT_S, accel_estimate, accel_step
+
+    t = np.arange(400) * CONTROL_DT_S
+    w = 2 * np.pi * 1.0  # 1 Hz, well inside the 15 Hz filter
+    dq = np.sin(w * t)[:, None] * np.linspace(0.5, 2.0, 6)[None]  # q̇ (rad/s)
+    batch = accel_estimate(dq)
+    ddq, prev, stream = None, None, []
+    for row in dq:
+        ddq = accel_step(row, prev, ddq)
+        prev = row
+        stream.append(ddq)
+    np.testing.assert_allclose(np.array(stream), batch, atol=1e-12)
+    assert np.all(batch[0] == 0)
+    gains = np.linspace(0.5, 2.0, 6)
+    # discrete first-order lag β/(1 − β) ticks, plus half a tick for the backward difference
+    lag_s = CONTROL_DT_S * (ACC_LPF_BETA / (1 - ACC_LPF_BETA) + 0.5)
+    lagged = np.interp(t - lag_s, t, w * np.cos(w * t))[:, None] * gains[None]
+    np.testing.assert_allclose(batch[100:], lagged[100:], atol=0.01 * w * gains.max())  # 1 % of the amplitude
 
 
 def test_streaming_equals_batch(trained):
@@ -114,13 +157,14 @@ def test_torchscript_export_matches_streaming(trained, tmp_path):
     mod = torch.jit.load(str(export_torchscript(est, tmp_path / "hsr.pt")))
     h = [torch.zeros(1, est.cfg.hidden) for _ in range(4)]
     est.reset()
-    from fwbc.estimation.features import features_from_sample
+    from fwbc.estimation.features import accel_step, features_from_sample
 
-    prev = touch["arm_tau_meas"][0]
+    prev, dq_prev, ddq = touch["arm_tau_meas"][0], None, None
     for s in list(samples_from_stream(touch))[:200]:
         ref = est.step(s)
-        xh, xs = features_from_sample(s, prev)
-        prev = s.arm_tau_meas
+        ddq = accel_step(s.arm_dq, dq_prev, ddq)
+        xh, xs = features_from_sample(s, prev, ddq)
+        prev, dq_prev = s.arm_tau_meas, np.asarray(s.arm_dq, dtype=np.float64)
         with torch.no_grad():
             tau, alpha, *h = mod(
                 torch.from_numpy(xh)[None],

@@ -6,12 +6,14 @@ from the past instead of echoing the current reading: a contact onset shows in i
 once, and only a sustained contact is absorbed — which is what the gate and the state expert are for.
 (τ_cmd in a sample is already the previous tick's command.) At an episode start the previous
 torque is taken to be the first reading.
-State expert (no torque at all): [q, q̇, gravity direction in B, gyro, acc, leg q, τ_nom] (39). It
-sees motion only, so a sustained contact cannot be absorbed into its free-motion prediction.
-τ_nom = RNEA(q, q̇, q̈ = 0) of the nominal arm model (the robot description, arm fixed to B) under the
-apparent gravity −(accelerometer specific force) in B: gravity, Coriolis and base-acceleration
-torques from the same state, a physics prior so the LSTM learns only what the nominal model misses
-(friction, motor effects, mass errors, inertial terms).
+State expert (no torque at all): [q, q̇, gravity direction in B, gyro, acc, leg q, q̈̂, τ_nom] (45).
+It sees motion only, so a sustained contact cannot be absorbed into its free-motion prediction.
+q̈̂ is a causal estimate of the joint acceleration: the 200 Hz difference of q̇ through a first-order
+low-pass (`ACC_LPF_HZ`; the raw difference has ≈ 3 rad/s² of noise from the 0.01 rad/s q̇ noise).
+τ_nom = RNEA(q, q̇, q̈̂) of the nominal arm model (the robot description, arm fixed to B) under the
+apparent gravity −(accelerometer specific force) in B: gravity, Coriolis, inertial and
+base-acceleration torques from the same state, a physics prior so the LSTM learns only what the
+nominal model misses (friction, motor effects, mass errors, the filter's lag).
 """
 
 from __future__ import annotations
@@ -26,7 +28,10 @@ from fwbc.robot.interface import ProprioSample
 from fwbc.robot.pin_model import PinRobot
 
 HIST_DIM = 30
-STATE_DIM = 39
+STATE_DIM = 45
+CONTROL_DT_S = 0.005  # the stream's 200 Hz tick
+ACC_LPF_HZ = 15.0
+ACC_LPF_BETA = float(np.exp(-2 * np.pi * ACC_LPF_HZ * CONTROL_DT_S))  # y_t = β y_(t−1) + (1 − β) x_t
 
 
 def arm_model() -> tuple[pin.Model, pin.Data]:
@@ -46,16 +51,33 @@ def _nominal_arm() -> tuple[pin.Model, pin.Data]:
     return arm_model()
 
 
-def nominal_torque(q: np.ndarray, dq: np.ndarray, acc_b: np.ndarray) -> np.ndarray:
-    """RNEA(q, q̇, 0) under apparent gravity −acc_b, for (6,) or (T, 6) inputs (N·m)."""
+def nominal_torque(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, acc_b: np.ndarray) -> np.ndarray:
+    """RNEA(q, q̇, q̈) under apparent gravity −acc_b, for (6,) or (T, 6) inputs (N·m)."""
     model, data = _nominal_arm()
-    q2, dq2, a2 = (np.atleast_2d(np.asarray(x, dtype=np.float64)) for x in (q, dq, acc_b))
+    q2, dq2, ddq2, a2 = (np.atleast_2d(np.asarray(x, dtype=np.float64)) for x in (q, dq, ddq, acc_b))
     out = np.empty((len(q2), 6))
-    zero = np.zeros(6)
     for i in range(len(q2)):
         model.gravity.linear = -a2[i]
-        out[i] = pin.rnea(model, data, q2[i], dq2[i], zero)
+        out[i] = pin.rnea(model, data, q2[i], dq2[i], ddq2[i])
     return out if np.ndim(q) == 2 else out[0]
+
+
+def accel_estimate(dq: np.ndarray) -> np.ndarray:
+    """Causal q̈̂ (T, 6) of a q̇ sequence: low-passed 200 Hz difference, zero at the first tick
+    (the same recursion as `accel_step`, which the streaming estimator runs)."""
+    from scipy.signal import lfilter
+
+    dq = np.asarray(dq, dtype=np.float64)
+    raw = np.zeros_like(dq)
+    raw[1:] = np.diff(dq, axis=0) / CONTROL_DT_S
+    return lfilter([1 - ACC_LPF_BETA], [1.0, -ACC_LPF_BETA], raw, axis=0)
+
+
+def accel_step(dq: np.ndarray, dq_prev: np.ndarray | None, ddq_prev: np.ndarray | None) -> np.ndarray:
+    """One tick of `accel_estimate` (dq_prev None: the first tick)."""
+    if dq_prev is None:
+        return np.zeros(6)
+    return ACC_LPF_BETA * ddq_prev + (1 - ACC_LPF_BETA) * (np.asarray(dq, dtype=np.float64) - dq_prev) / CONTROL_DT_S
 
 
 def gravity_dir_b(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -66,7 +88,7 @@ def gravity_dir_b(quat_wxyz: np.ndarray) -> np.ndarray:
 
 
 def features_from_stream(st: dict[str, np.ndarray], delay_ticks: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """(hist (T, 30), state (T, 39)) float32 from a stream dict (fwbc.data.stream.read_stream).
+    """(hist (T, 30), state (T, 45)) float32 from a stream dict (fwbc.data.stream.read_stream).
     The history expert's torque input is τ_meas `delay_ticks` ticks earlier (the first reading
     before that)."""
     tau = st["arm_tau_meas"]
@@ -74,7 +96,8 @@ def features_from_stream(st: dict[str, np.ndarray], delay_ticks: int = 1) -> tup
     hist = np.concatenate(
         [tau_prev, st["arm_tau_cmd"], st["arm_q"], st["arm_dq"], st["imu_gyro"], st["imu_acc"]], axis=1
     )
-    tau_nom = nominal_torque(st["arm_q"], st["arm_dq"], st["imu_acc"])
+    ddq = accel_estimate(st["arm_dq"])
+    tau_nom = nominal_torque(st["arm_q"], st["arm_dq"], ddq, st["imu_acc"])
     state = np.concatenate(
         [
             st["arm_q"],
@@ -83,6 +106,7 @@ def features_from_stream(st: dict[str, np.ndarray], delay_ticks: int = 1) -> tup
             st["imu_gyro"],
             st["imu_acc"],
             st["leg_q"],
+            ddq,
             tau_nom,
         ],
         axis=1,
@@ -90,12 +114,13 @@ def features_from_stream(st: dict[str, np.ndarray], delay_ticks: int = 1) -> tup
     return hist.astype(np.float32), state.astype(np.float32)
 
 
-def features_from_sample(s: ProprioSample, tau_meas_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def features_from_sample(s: ProprioSample, tau_meas_prev: np.ndarray, ddq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One tick's (hist, state); `ddq` is this tick's `accel_step` output."""
     w, x, y, z = (float(v) for v in s.imu_quat_wxyz)
     g_b = (-2 * (x * z - w * y), -2 * (y * z + w * x), -(1 - 2 * (x * x + y * y)))  # as gravity_dir_b
     hist = np.concatenate([tau_meas_prev, s.arm_tau_cmd, s.arm_q, s.arm_dq, s.imu_gyro, s.imu_acc])
-    tau_nom = nominal_torque(s.arm_q, s.arm_dq, s.imu_acc)
-    state = np.concatenate([s.arm_q, s.arm_dq, g_b, s.imu_gyro, s.imu_acc, s.leg_q, tau_nom])
+    tau_nom = nominal_torque(s.arm_q, s.arm_dq, ddq, s.imu_acc)
+    state = np.concatenate([s.arm_q, s.arm_dq, g_b, s.imu_gyro, s.imu_acc, s.leg_q, ddq, tau_nom])
     return hist.astype(np.float32), state.astype(np.float32)
 
 

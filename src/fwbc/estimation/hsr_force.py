@@ -3,8 +3,14 @@
 Two small LSTM experts run at 200 Hz and predict the free-motion torque τ̂_free of the six arm
 joints: the history expert from the torque-and-motion history, the state expert from motion and
 posture only (features.py). A fixed gate on the state residual r = τ_meas − τ̂_free,state blends them:
-α = G_fixed(‖r‖) = smoothstep((‖r‖ − r_lo) / (r_hi − r_lo)), r_lo = the 95th percentile of ‖r‖ on
-held-out free-motion excitation recordings, r_hi = 1.6 r_lo. τ̂_free = (1 − α) τ̂_hist + α τ̂_state.
+α = G_fixed(‖r‖_σ) = smoothstep((‖r‖_σ − z_lo) / (z_hi − z_lo)), τ̂_free = (1 − α) τ̂_hist + α τ̂_state,
+with ‖r‖_σ = ‖r ⊘ σ(‖q̇‖)‖ the residual in units of the state expert's own free-motion spread:
+σ_j(v) = max(a_j + b_j v, σ_floor) per joint, the 68th-percentile line of |r_j| against the joint
+speed v = ‖q̇‖ (linear quantile regression, slope ≥ 0). All of it is free-motion statistics of held-back
+excitation recordings: a_j, b_j as said, z_lo = the 95th percentile of ‖r‖_σ there, z_hi = 1.6 z_lo.
+(The plain ‖r‖ of the paper weighs a joint by its torque range and one threshold serves every
+speed; but the state expert is ≈ 2.5× more accurate at rest than in fast motion and its error is
+largest on the yaw joint, which most contacts barely load — docs/estimation.md has the measurements.)
 
 Sign: `tau_ext` is returned in the ground-truth convention (the torque the environment exerts on
 the joints, `gt_tau_ext`): tau_ext = τ̂_free − τ_meas. The paper's raw residual τ_meas − τ̂_free is
@@ -32,7 +38,14 @@ from safetensors.torch import load_file, save_file
 from torch import nn
 from tqdm import tqdm
 
-from fwbc.estimation.features import HIST_DIM, STATE_DIM, features_from_sample, features_from_stream, free_motion_mask
+from fwbc.estimation.features import (
+    HIST_DIM,
+    STATE_DIM,
+    accel_step,
+    features_from_sample,
+    features_from_stream,
+    free_motion_mask,
+)
 from fwbc.robot.interface import ProprioSample
 
 ROBOT_ID = "fwbc_m20_arm_sim"
@@ -47,8 +60,9 @@ class HSRForceConfig:
     steps: int = 3000
     lr: float = 5e-3
     seed: int = 0
-    gate_quantile: float = 0.95
-    gate_hi_factor: float = 1.6
+    gate_quantile: float = 0.95  # z_lo: this quantile of the normalised free-motion residual
+    gate_hi_factor: float = 1.6  # z_hi = factor · z_lo
+    gate_scale_quantile: float = 0.68  # σ_j(v): this quantile line of |r_j| against ‖q̇‖
     hist_delay_ticks: int = 1  # the history expert reads τ_meas this many ticks late
     robot: str = ROBOT_ID
     hist_dim: int = HIST_DIM
@@ -80,7 +94,9 @@ class HSRForceNet(nn.Module):
         for name, dim in (("hist", cfg.hist_dim), ("state", cfg.state_dim), ("tau", 6)):
             self.register_buffer(f"{name}_mean", torch.zeros(dim))
             self.register_buffer(f"{name}_std", torch.ones(dim))
-        self.register_buffer("gate_r", torch.tensor([1.0, 2.5]))  # r_lo, r_hi (N·m)
+        self.register_buffer("gate_r", torch.tensor([1.0, 2.5]))  # z_lo, z_hi (dimensionless)
+        # σ_j(v) = a_j + b_j ‖q̇‖ (N·m, N·m·s/rad), one row per joint
+        self.register_buffer("gate_scale", torch.tensor([[1.0, 0.0]] * 6))
 
     def forward(self, hist: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, T, ·) features → (τ̂_free,hist, τ̂_free,state), each (B, T, 6) in N·m."""
@@ -89,17 +105,33 @@ class HSRForceNet(nn.Module):
         return th, ts
 
 
+SIGMA_FLOOR_NM = 0.02  # the current sensor's noise floor (sim MotorEffects.tau_noise_floor_nm)
+
+
 def gate(r_norm: np.ndarray | float, r_lo: float, r_hi: float) -> np.ndarray:
     x = np.clip((np.asarray(r_norm, dtype=np.float64) - r_lo) / max(r_hi - r_lo, 1e-9), 0.0, 1.0)
     return x * x * (3 - 2 * x)
 
 
+def normalised_residual(r: np.ndarray, speed: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """‖r ⊘ σ(v)‖ for residuals r (…, 6) at joint speeds v = ‖q̇‖ (…); scale (6, 2) = [a_j, b_j]."""
+    sigma = np.maximum(scale[:, 0] + scale[:, 1] * np.asarray(speed)[..., None], SIGMA_FLOOR_NM)
+    return np.linalg.norm(r / sigma, axis=-1)
+
+
 def combine(
-    tau_meas: np.ndarray, t_hist: np.ndarray, t_state: np.ndarray, r_lo: float, r_hi: float, mode: str = "gate"
+    tau_meas: np.ndarray,
+    t_hist: np.ndarray,
+    t_state: np.ndarray,
+    dq: np.ndarray,
+    scale: np.ndarray,
+    z_lo: float,
+    z_hi: float,
+    mode: str = "gate",
 ) -> tuple[np.ndarray, np.ndarray]:
     """(tau_ext (…, 6) in the gt convention, alpha (…)) for mode gate / history / state."""
     if mode == "gate":
-        alpha = gate(np.linalg.norm(tau_meas - t_state, axis=-1), r_lo, r_hi)
+        alpha = gate(normalised_residual(tau_meas - t_state, np.linalg.norm(dq, axis=-1), scale), z_lo, z_hi)
     elif mode == "history":
         alpha = np.zeros(tau_meas.shape[:-1])
     elif mode == "state":
@@ -152,7 +184,8 @@ class HSRForce:
         self.net = net.eval()
         self.cfg = net.cfg
         self.mode = mode
-        self.r_lo, self.r_hi = (float(v) for v in net.gate_r)
+        self.r_lo, self.r_hi = (float(v) for v in net.gate_r)  # z_lo, z_hi of the normalised residual
+        self.gate_scale = net.gate_scale.detach().double().numpy().copy()
         to_np = lambda t: t.detach().double().numpy()  # noqa: E731
         self._hm, self._hs = to_np(net.hist_mean), to_np(net.hist_std)
         self._sm, self._ss = to_np(net.state_mean), to_np(net.state_std)
@@ -166,11 +199,15 @@ class HSRForce:
         self._cell_s.reset()
         # the last `hist_delay_ticks` readings; until it is full its oldest entry is the first reading
         self._tau_past: collections.deque = collections.deque(maxlen=self.cfg.hist_delay_ticks)
+        self._dq_prev: np.ndarray | None = None  # the acceleration filter's state (last valid tick)
+        self._ddq_prev: np.ndarray | None = None
 
     def step(self, s: ProprioSample) -> EstimatorOutput:
         try:
             tau_meas = np.asarray(s.arm_tau_meas, dtype=np.float64)
-            xh, xs = features_from_sample(s, self._tau_past[0] if self._tau_past else tau_meas)
+            dq = np.asarray(s.arm_dq, dtype=np.float64)
+            ddq = accel_step(dq, self._dq_prev, self._ddq_prev)
+            xh, xs = features_from_sample(s, self._tau_past[0] if self._tau_past else tau_meas, ddq)
         except (ValueError, TypeError, RuntimeError, IndexError):  # wrong sizes reach numpy / Pinocchio
             xh = None
         # wrong sizes (a missing joint) or any NaN/inf: invalid, and the experts' state is untouched
@@ -184,9 +221,14 @@ class HSRForce:
             return EstimatorOutput(np.full(6, np.nan), float("nan"), False)
         t_hist = self._cell_h.step((xh - self._hm) / self._hs) * self._ts + self._tm
         t_state = self._cell_s.step((xs - self._sm) / self._ss) * self._ts + self._tm
-        tau, alpha = combine(tau_meas, t_hist, t_state, self.r_lo, self.r_hi, self.mode)
+        tau, alpha = self.combine(tau_meas, t_hist, t_state, dq, self.mode)
         self._tau_past.append(tau_meas)
+        self._dq_prev, self._ddq_prev = dq, ddq
         return EstimatorOutput(tau, float(alpha), True)
+
+    def combine(self, tau_meas, t_hist, t_state, dq, mode: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """This checkpoint's gate applied to expert outputs: (tau_ext, alpha)."""
+        return combine(tau_meas, t_hist, t_state, dq, self.gate_scale, self.r_lo, self.r_hi, mode or self.mode)
 
     @torch.no_grad()
     def experts(self, st: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -205,7 +247,7 @@ class HSRForce:
         th, ts = self.experts(sub)
         tau = np.full((len(valid), 6), np.nan)
         alpha = np.full(len(valid), np.nan)
-        tau[valid], alpha[valid] = combine(sub["arm_tau_meas"], th, ts, self.r_lo, self.r_hi, self.mode)
+        tau[valid], alpha[valid] = self.combine(sub["arm_tau_meas"], th, ts, sub["arm_dq"])
         return {"tau_ext_hat": tau, "alpha": alpha, "valid": valid}
 
     # ---- checkpoints: config.json + model.safetensors + normalization.json (no pickle)
@@ -216,7 +258,8 @@ class HSRForce:
         tensors = {k: v.detach().float().contiguous() for k, v in self.net.state_dict().items()}
         save_file(tensors, str(out / "model.safetensors"))
         norm = {k: self.net.state_dict()[k].tolist() for k in self.net.state_dict() if k.endswith(("_mean", "_std"))}
-        norm["gate_r_lo_hi_nm"] = [self.r_lo, self.r_hi]
+        norm["gate_z_lo_hi"] = [self.r_lo, self.r_hi]
+        norm["gate_sigma_a_b"] = self.gate_scale.tolist()
         (out / "normalization.json").write_text(json.dumps(norm, indent=2))
         return out
 
@@ -319,15 +362,36 @@ def train_hsr_force(
 
 
 def fit_gate(est: HSRForce, episodes: list[dict], cfg: HSRForceConfig) -> None:
-    """G_fixed's thresholds from free-motion statistics: r_lo = the `gate_quantile` of ‖r_state‖ on
-    the free-motion frames of `episodes` (pure excitation recordings), r_hi = `gate_hi_factor` · r_lo."""
-    r = []
+    """G_fixed from free-motion statistics of `episodes` (pure excitation recordings, not trained on):
+    σ_j(v) = the `gate_scale_quantile` line of |r_j| against v = ‖q̇‖ (linear quantile regression),
+    z_lo = the `gate_quantile` of ‖r ⊘ σ(v)‖, z_hi = `gate_hi_factor` · z_lo."""
+    from scipy.optimize import minimize
+
+    r, v = [], []
     for e in episodes:
         _, ts = est.experts(e["stream"])
-        r.append(np.linalg.norm(e["tau"] - ts, axis=1)[e["mask"]])
-    r_lo = float(np.quantile(np.concatenate(r), cfg.gate_quantile))
-    est.net.gate_r.copy_(torch.tensor([r_lo, cfg.gate_hi_factor * r_lo], dtype=est.net.gate_r.dtype))
-    est.r_lo, est.r_hi = r_lo, cfg.gate_hi_factor * r_lo
+        r.append((e["tau"] - ts)[e["mask"]])
+        v.append(np.linalg.norm(e["stream"]["arm_dq"], axis=1)[e["mask"]])
+    r, v = np.concatenate(r), np.concatenate(v)
+    q = cfg.gate_scale_quantile
+    scale = np.zeros((6, 2))
+    for j in range(6):
+        y = np.abs(r[:, j])
+
+        def pinball(p, y=y):
+            e = y - p[0] - p[1] * v
+            return float(np.mean(np.maximum(q * e, (q - 1) * e)))
+
+        # two parameters: Nelder–Mead on the (convex, piecewise-linear) pinball loss is enough. The
+        # spread may not shrink with speed (a negative slope would reach the floor in fast motion
+        # and open the gate there): a fit with b < 0 is replaced by the constant quantile.
+        a, b = minimize(pinball, [np.quantile(y, q), 0.0], method="Nelder-Mead", options={"xatol": 1e-5}).x
+        scale[j] = (a, b) if b >= 0 else (np.quantile(y, q), 0.0)
+    z_lo = float(np.quantile(normalised_residual(r, v, scale), cfg.gate_quantile))
+    est.gate_scale = scale
+    est.net.gate_scale.copy_(torch.from_numpy(scale).to(est.net.gate_scale.dtype))
+    est.net.gate_r.copy_(torch.tensor([z_lo, cfg.gate_hi_factor * z_lo], dtype=est.net.gate_r.dtype))
+    est.r_lo, est.r_hi = z_lo, cfg.gate_hi_factor * z_lo
 
 
 # ---- deployable export ---------------------------------------------------------------------------
@@ -349,7 +413,9 @@ class HSRForceStepModule(nn.Module):
         self.hist_head, self.state_head = net.hist.head, net.state.head
         for k in ("hist_mean", "hist_std", "state_mean", "state_std", "tau_mean", "tau_std"):
             self.register_buffer(k, getattr(net, k).clone())
+        self.register_buffer("gate_scale", torch.from_numpy(est.gate_scale).float())
         self.r_lo, self.r_hi = float(est.r_lo), float(est.r_hi)
+        self.sigma_floor = SIGMA_FLOOR_NM
 
     def forward(
         self,
@@ -365,9 +431,10 @@ class HSRForceStepModule(nn.Module):
         hs, cs = self.state_cell((state_x - self.state_mean) / self.state_std, (hs, cs))
         t_hist = self.hist_head(hh) * self.tau_std + self.tau_mean
         t_state = self.state_head(hs) * self.tau_std + self.tau_mean
-        x = torch.clamp(
-            (torch.linalg.vector_norm(tau_meas - t_state, dim=-1) - self.r_lo) / (self.r_hi - self.r_lo), 0.0, 1.0
-        )
+        speed = torch.linalg.vector_norm(state_x[..., 6:12], dim=-1, keepdim=True)  # ‖q̇‖: state features 6–11
+        sigma = torch.clamp(self.gate_scale[:, 0] + self.gate_scale[:, 1] * speed, min=self.sigma_floor)
+        r_norm = torch.linalg.vector_norm((tau_meas - t_state) / sigma, dim=-1)
+        x = torch.clamp((r_norm - self.r_lo) / (self.r_hi - self.r_lo), 0.0, 1.0)
         alpha = x * x * (3 - 2 * x)
         t_free = (1 - alpha)[..., None] * t_hist + alpha[..., None] * t_state
         return t_free - tau_meas, alpha, hh, ch, hs, cs

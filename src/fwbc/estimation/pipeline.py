@@ -17,7 +17,7 @@ from fwbc.data.collect import read_manifest
 from fwbc.data.stream import read_stream
 from fwbc.estimation.features import free_motion_mask
 from fwbc.estimation.gmo_si import GMOSI, identify
-from fwbc.estimation.hsr_force import HSRForce, HSRForceConfig, combine, train_hsr_force
+from fwbc.estimation.hsr_force import HSRForce, HSRForceConfig, train_hsr_force
 from fwbc.estimation.learned_baselines import DFMLP, DFMLPConfig, Next, NextConfig, train_dfmlp, train_next
 from fwbc.eval.estimator_metrics import ForceAdapter, aggregate, episode_metrics, summarise_seeds
 
@@ -47,6 +47,18 @@ def split(found: dict, heldout: int) -> tuple[dict, dict]:
     return train, test
 
 
+def gate_paths(train: dict) -> list[Path]:
+    """The held-back recordings (never trained on) whose free-motion frames set HSR-Force's gate: the
+    last sixth of the training excitation and touch recordings — smooth excitation and the step-like
+    reach / retract motions around touches (door "free" frames are not used: the door still pushes
+    the body while it is crossed)."""
+    out = []
+    for kind in ("excite", "touch"):
+        eps = [p for p, _ in train[kind]]
+        out += eps[-max(1, len(eps) // 6) :] if len(eps) > 1 else []
+    return out or [p for k in ("excite", "touch", "door") for p, _ in train[k]][-1:]
+
+
 def train_all(
     data_dir, out_dir, seeds=(0, 1, 2), heldout: int = 25, steps_scale: float = 1.0, progress: bool = True
 ) -> Path:
@@ -55,9 +67,7 @@ def train_all(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     free_paths = [p for k in ("excite", "touch", "door") for p, _ in train[k]]
-    # the gate's free-motion statistics come from held-back pure excitation recordings
-    excite = [p for p, _ in train["excite"]]
-    val_paths = excite[-max(1, len(excite) // 6) :] if len(excite) > 1 else free_paths[-1:]
+    val_paths = gate_paths(train)
     fit_paths = [p for p in free_paths if p not in val_paths] or free_paths
     free_streams = [read_stream(p) for p in free_paths]
     calib_streams = [read_stream(p) for p, _ in train["calib"]]
@@ -76,9 +86,23 @@ def train_all(
     return out
 
 
-def evaluate(data_dir, ck_dir, heldout: int = 25, payload_kg: list[float] | None = None, progress: bool = True) -> dict:
+def evaluate(
+    data_dir,
+    ck_dir,
+    heldout: int = 25,
+    payload_kg: list[float] | None = None,
+    known_load_dir: str | Path | None = None,
+    progress: bool = True,
+) -> dict:
+    """The table on the held-out episodes of `data_dir`. `known_load_dir`: every calibration recording
+    there (e.g. payload masses no estimator was trained with) replaces the held-out calibration
+    episodes in the known-load columns."""
     found = find_episodes(data_dir)
     _, test = split(found, heldout)
+    if known_load_dir is not None:
+        test["calib"] = find_episodes(known_load_dir)["calib"]
+        if not test["calib"]:
+            raise ValueError(f"{known_load_dir}: no calibration recordings (`fwbc collect --task calib`)")
     if payload_kg:
         test["calib"] = [
             (p, r) for p, r in test["calib"] if np.isclose(read_stream(p)["payload_kg"].max(), payload_kg).any()
@@ -106,7 +130,7 @@ def evaluate(data_dir, ck_dir, heldout: int = 25, payload_kg: list[float] | None
                 ("history", "HSR-Force (history only)"),
                 ("gate", "HSR-Force (dual + gate)"),
             ):
-                tau, _ = combine(st["arm_tau_meas"], th, ts, est.r_lo, est.r_hi, mode)
+                tau, _ = est.combine(st["arm_tau_meas"], th, ts, st["arm_dq"], mode)
                 add(label, s, kind, st, tau, adapter.force_n(q, tau))
         for s, est in nxt.items():
             tau = est.run(st)["tau_ext_hat"]
