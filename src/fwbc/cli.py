@@ -104,7 +104,14 @@ def _estimator_train(args: argparse.Namespace) -> int:
     from fwbc.estimation.pipeline import train_all
 
     seeds = tuple(int(x) for x in args.seeds.split(","))
-    out = train_all(args.data, args.out, seeds=seeds, heldout=args.heldout, steps_scale=args.steps_scale)
+    out = train_all(
+        args.data,
+        args.out,
+        seeds=seeds,
+        heldout=args.heldout,
+        steps_scale=args.steps_scale,
+        extra_train=args.extra_train,
+    )
     print(f"checkpoints in {out}")
     return 0
 
@@ -306,6 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seeds", default="0,1,2")
     t.add_argument("--heldout", type=int, default=25, help="episodes per kind held out for evaluation")
     t.add_argument("--steps-scale", type=float, default=1.0, help="scale every method's training steps")
+    t.add_argument("--extra-train", nargs="*", default=None, help="more `fwbc collect` folders, training split only")
     t.set_defaults(func=_estimator_train)
     e = est.add_parser("eval", help="the paper's estimator table on the held-out episodes")
     e.add_argument("--data", required=True)

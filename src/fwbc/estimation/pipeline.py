@@ -60,10 +60,21 @@ def gate_paths(train: dict) -> list[Path]:
 
 
 def train_all(
-    data_dir, out_dir, seeds=(0, 1, 2), heldout: int = 25, steps_scale: float = 1.0, progress: bool = True
+    data_dir,
+    out_dir,
+    seeds=(0, 1, 2),
+    heldout: int = 25,
+    steps_scale: float = 1.0,
+    extra_train: list[str | Path] | None = None,
+    progress: bool = True,
 ) -> Path:
+    """Every estimator on the training split of `data_dir`; `extra_train` folders join the training
+    split whole (the held-out episodes, and so the table, stay those of `data_dir`)."""
     found = find_episodes(data_dir)
     train, _ = split(found, heldout)
+    for extra in extra_train or []:
+        for kind, eps in find_episodes(extra).items():
+            train[kind] = eps + train[kind]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     free_paths = [p for k in ("excite", "touch", "door") for p, _ in train[k]]
