@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fwbc.cli import main
-from fwbc.estimation.pipeline import evaluate, find_episodes, split, train_all
+from fwbc.estimation.pipeline import evaluate, find_episodes, gate_paths, split, train_all, training_split
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +26,21 @@ def test_split_holds_out_the_last_episodes(est_data):
     for kind in found:
         assert len(test[kind]) == 1 and test[kind][0] == found[kind][-1]
         assert not set(map(str, (p for p, _ in test[kind]))) & set(map(str, (p for p, _ in train[kind])))
+
+
+def test_extra_training_folders_join_the_training_split_only(est_data, tmp_path):
+    extra = tmp_path / "more_excite"
+    args = ["collect", "--task", "excite", "--episodes", "1", "--seed", "9", "--no-cameras", "--no-lerobot"]
+    assert main([*args, "--out", str(extra)]) == 0
+    base_train, test = split(find_episodes(est_data), heldout=25)
+    train = training_split(est_data, 25, extra_train=[extra])
+    (extra_path,) = [p for p, _ in find_episodes(extra)["excite"]]
+    assert [p for p, _ in train["excite"]] == [extra_path] + [p for p, _ in base_train["excite"]]
+    assert all(train[k] == base_train[k] for k in ("calib", "touch", "door"))
+    held_out = {p for eps in test.values() for p, _ in eps}
+    assert held_out.isdisjoint(p for eps in train.values() for p, _ in eps)
+    # the gate's held-back recordings are training-split excitation / touch recordings
+    assert set(gate_paths(train)) <= {p for k in ("excite", "touch") for p, _ in train[k]}
 
 
 def test_train_all_and_evaluate_produce_the_table(est_data, tmp_path):

@@ -47,6 +47,15 @@ def split(found: dict, heldout: int) -> tuple[dict, dict]:
     return train, test
 
 
+def training_split(data_dir, heldout: int = 25, extra_train: list[str | Path] | None = None) -> dict:
+    """`split`'s training half of `data_dir`, with every episode of the `extra_train` folders added."""
+    train, _ = split(find_episodes(data_dir), heldout)
+    for extra in extra_train or []:
+        for kind, eps in find_episodes(extra).items():
+            train[kind] = eps + train[kind]
+    return train
+
+
 def gate_paths(train: dict) -> list[Path]:
     """The held-back recordings (never trained on) whose free-motion frames set HSR-Force's gate: the
     last sixth of the training excitation and touch recordings — smooth excitation and the step-like
@@ -70,11 +79,7 @@ def train_all(
 ) -> Path:
     """Every estimator on the training split of `data_dir`; `extra_train` folders join the training
     split whole (the held-out episodes, and so the table, stay those of `data_dir`)."""
-    found = find_episodes(data_dir)
-    train, _ = split(found, heldout)
-    for extra in extra_train or []:
-        for kind, eps in find_episodes(extra).items():
-            train[kind] = eps + train[kind]
+    train = training_split(data_dir, heldout, extra_train)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     free_paths = [p for k in ("excite", "touch", "door") for p, _ in train[k]]
