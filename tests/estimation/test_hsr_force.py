@@ -41,7 +41,7 @@ def test_training_fits_free_motion(trained):
     warm = slice(50, None)  # after the first 0.25 s (the experts start from a cold state)
     raw = np.abs(val["arm_tau_meas"][warm] - val["arm_tau_meas"][warm].mean(0)).mean()
     assert np.abs(out["tau_ext_hat"][warm]).mean() < 0.7 * raw  # well below predicting the mean torque
-    assert 0 < est.r_lo < est.r_hi
+    assert 0 < est.z_lo < est.z_hi
 
 
 def test_gate_thresholds_are_free_motion_statistics_and_speed_aware(trained):
@@ -52,15 +52,15 @@ def test_gate_thresholds_are_free_motion_statistics_and_speed_aware(trained):
     z = normalised_residual(
         (e["tau"] - ts)[e["mask"]], np.linalg.norm(val["arm_dq"], axis=1)[e["mask"]], est.gate_scale
     )
-    assert abs(np.mean(z > est.r_lo) - (1 - est.cfg.gate_quantile)) < 2 / len(z)
-    assert math.isclose(est.r_hi, est.cfg.gate_hi_factor * est.r_lo)
+    assert abs(np.mean(z > est.z_lo) - (1 - est.cfg.gate_quantile)) < 2 / len(z)
+    assert math.isclose(est.z_hi, est.cfg.gate_hi_factor * est.z_lo)
     # σ_j(v) is the expert's free-motion spread: positive at rest; the same residual counts for
     # less in fast motion wherever the fitted spread grows with speed
     sigma0 = est.gate_scale[:, 0]
     assert np.all(sigma0 > 0) and np.all(est.gate_scale[:, 1] >= 0)
-    r = 3 * est.r_lo * sigma0 / np.sqrt(6)  # ‖r ⊘ σ(0)‖ = 3 z_lo: far outside free motion at rest
+    r = 3 * est.z_lo * sigma0 / np.sqrt(6)  # ‖r ⊘ σ(0)‖ = 3 z_lo: far outside free motion at rest
     at_rest, fast = (normalised_residual(r, v, est.gate_scale) for v in (0.0, 2.0))
-    assert at_rest > est.r_hi and gate(at_rest, est.r_lo, est.r_hi) == 1.0
+    assert at_rest > est.z_hi and gate(at_rest, est.z_lo, est.z_hi) == 1.0
     assert (fast < at_rest) == bool(np.any(est.gate_scale[:, 1] > 0))
 
 

@@ -6,8 +6,9 @@ posture only (features.py). A fixed gate on the state residual r = τ_meas − �
 α = G_fixed(‖r‖_σ) = smoothstep((‖r‖_σ − z_lo) / (z_hi − z_lo)), τ̂_free = (1 − α) τ̂_hist + α τ̂_state,
 with ‖r‖_σ = ‖r ⊘ σ(‖q̇‖)‖ the residual in units of the state expert's own free-motion spread:
 σ_j(v) = max(a_j + b_j v, σ_floor) per joint, the 68th-percentile line of |r_j| against the joint
-speed v = ‖q̇‖ (linear quantile regression, slope ≥ 0). All of it is free-motion statistics of held-back
-excitation recordings: a_j, b_j as said, z_lo = the 95th percentile of ‖r‖_σ there, z_hi = 1.6 z_lo.
+speed v = ‖q̇‖ (linear quantile regression, slope ≥ 0). All of it is free-motion statistics of
+held-back recordings no expert is trained on (excitation and touch, `pipeline.gate_paths`): a_j, b_j
+as said, z_lo = the 95th percentile of ‖r‖_σ there, z_hi = 1.6 z_lo.
 (The plain ‖r‖ of the paper weighs a joint by its torque range and one threshold serves every
 speed; but the state expert is ≈ 2.5× more accurate at rest than in fast motion and its error is
 largest on the yaw joint, which most contacts barely load — docs/estimation.md has the measurements.)
@@ -108,8 +109,9 @@ class HSRForceNet(nn.Module):
 SIGMA_FLOOR_NM = 0.02  # the current sensor's noise floor (sim MotorEffects.tau_noise_floor_nm)
 
 
-def gate(r_norm: np.ndarray | float, r_lo: float, r_hi: float) -> np.ndarray:
-    x = np.clip((np.asarray(r_norm, dtype=np.float64) - r_lo) / max(r_hi - r_lo, 1e-9), 0.0, 1.0)
+def gate(z: np.ndarray | float, z_lo: float, z_hi: float) -> np.ndarray:
+    """G_fixed: smoothstep from 0 at z_lo to 1 at z_hi."""
+    x = np.clip((np.asarray(z, dtype=np.float64) - z_lo) / max(z_hi - z_lo, 1e-9), 0.0, 1.0)
     return x * x * (3 - 2 * x)
 
 
@@ -184,7 +186,7 @@ class HSRForce:
         self.net = net.eval()
         self.cfg = net.cfg
         self.mode = mode
-        self.r_lo, self.r_hi = (float(v) for v in net.gate_r)  # z_lo, z_hi of the normalised residual
+        self.z_lo, self.z_hi = (float(v) for v in net.gate_r)  # thresholds on the normalised residual
         self.gate_scale = net.gate_scale.detach().double().numpy().copy()
         to_np = lambda t: t.detach().double().numpy()  # noqa: E731
         self._hm, self._hs = to_np(net.hist_mean), to_np(net.hist_std)
@@ -228,7 +230,7 @@ class HSRForce:
 
     def combine(self, tau_meas, t_hist, t_state, dq, mode: str | None = None) -> tuple[np.ndarray, np.ndarray]:
         """This checkpoint's gate applied to expert outputs: (tau_ext, alpha)."""
-        return combine(tau_meas, t_hist, t_state, dq, self.gate_scale, self.r_lo, self.r_hi, mode or self.mode)
+        return combine(tau_meas, t_hist, t_state, dq, self.gate_scale, self.z_lo, self.z_hi, mode or self.mode)
 
     @torch.no_grad()
     def experts(self, st: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -258,7 +260,7 @@ class HSRForce:
         tensors = {k: v.detach().float().contiguous() for k, v in self.net.state_dict().items()}
         save_file(tensors, str(out / "model.safetensors"))
         norm = {k: self.net.state_dict()[k].tolist() for k in self.net.state_dict() if k.endswith(("_mean", "_std"))}
-        norm["gate_z_lo_hi"] = [self.r_lo, self.r_hi]
+        norm["gate_z_lo_hi"] = [self.z_lo, self.z_hi]
         norm["gate_sigma_a_b"] = self.gate_scale.tolist()
         (out / "normalization.json").write_text(json.dumps(norm, indent=2))
         return out
@@ -362,7 +364,7 @@ def train_hsr_force(
 
 
 def fit_gate(est: HSRForce, episodes: list[dict], cfg: HSRForceConfig) -> None:
-    """G_fixed from free-motion statistics of `episodes` (pure excitation recordings, not trained on):
+    """G_fixed from the free-motion frames of `episodes` (held-back recordings no expert trained on):
     σ_j(v) = the `gate_scale_quantile` line of |r_j| against v = ‖q̇‖ (linear quantile regression),
     z_lo = the `gate_quantile` of ‖r ⊘ σ(v)‖, z_hi = `gate_hi_factor` · z_lo."""
     from scipy.optimize import minimize
@@ -391,7 +393,7 @@ def fit_gate(est: HSRForce, episodes: list[dict], cfg: HSRForceConfig) -> None:
     est.gate_scale = scale
     est.net.gate_scale.copy_(torch.from_numpy(scale).to(est.net.gate_scale.dtype))
     est.net.gate_r.copy_(torch.tensor([z_lo, cfg.gate_hi_factor * z_lo], dtype=est.net.gate_r.dtype))
-    est.r_lo, est.r_hi = z_lo, cfg.gate_hi_factor * z_lo
+    est.z_lo, est.z_hi = z_lo, cfg.gate_hi_factor * z_lo
 
 
 # ---- deployable export ---------------------------------------------------------------------------
@@ -414,7 +416,7 @@ class HSRForceStepModule(nn.Module):
         for k in ("hist_mean", "hist_std", "state_mean", "state_std", "tau_mean", "tau_std"):
             self.register_buffer(k, getattr(net, k).clone())
         self.register_buffer("gate_scale", torch.from_numpy(est.gate_scale).float())
-        self.r_lo, self.r_hi = float(est.r_lo), float(est.r_hi)
+        self.z_lo, self.z_hi = float(est.z_lo), float(est.z_hi)
         self.sigma_floor = SIGMA_FLOOR_NM
 
     def forward(
@@ -434,7 +436,7 @@ class HSRForceStepModule(nn.Module):
         speed = torch.linalg.vector_norm(state_x[..., 6:12], dim=-1, keepdim=True)  # ‖q̇‖: state features 6–11
         sigma = torch.clamp(self.gate_scale[:, 0] + self.gate_scale[:, 1] * speed, min=self.sigma_floor)
         r_norm = torch.linalg.vector_norm((tau_meas - t_state) / sigma, dim=-1)
-        x = torch.clamp((r_norm - self.r_lo) / (self.r_hi - self.r_lo), 0.0, 1.0)
+        x = torch.clamp((r_norm - self.z_lo) / (self.z_hi - self.z_lo), 0.0, 1.0)
         alpha = x * x * (3 - 2 * x)
         t_free = (1 - alpha)[..., None] * t_hist + alpha[..., None] * t_state
         return t_free - tau_meas, alpha, hh, ch, hs, cs
