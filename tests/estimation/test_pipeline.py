@@ -66,3 +66,9 @@ def test_train_all_and_evaluate_produce_the_table(est_data, tmp_path):
     mean, sd = oracle["tau_mae_all_free_nm"]  # (mean, s.d. over seeds); one "seed" for the oracle
     assert np.isfinite(mean) and mean < 0.2 and sd is None
     assert hsr["tau_mae_all_free_nm"][1] is not None  # two seeds → an s.d.
+    # the known-load columns on other recordings (here every calibration episode, both of them)
+    other = evaluate(est_data, ck, known_load_dir=est_data / "calib", progress=False)
+    assert other["heldout"] == {**res["heldout"], "calib": 2}
+    assert other["table"]["Oracle (sim)"]["touch_auc"] == oracle["touch_auc"]
+    with pytest.raises(ValueError, match="no calibration recordings"):
+        evaluate(est_data, ck, known_load_dir=est_data / "touch", progress=False)
