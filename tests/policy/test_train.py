@@ -9,7 +9,7 @@ from fwbc.cli import main
 from fwbc.policy.train import load_policy
 
 
-def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys):
+def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys, monkeypatch):
     out = tmp_path / "runs" / "estimated"
     args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "4", "--save-every", "2"]
     assert main([*args, "--steps", "3"]) == 0
@@ -58,6 +58,20 @@ def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys):
     mae = res[0]["action_mae"]["all"]
     assert set(mae) == {"arm", "gripper", "base"} and all(v == v and v >= 0 for v in mae.values())
     assert res[0]["fm_loss"] > 0 and res[0]["heldout_episodes"] == [2]
+    # the evaluation's noise and flow-matching times are its own: nothing is drawn from torch's
+    # global RNG (whose state depends on what ran before), so checkpoints are compared on equal draws
+    from fwbc.policy.evaluate import eval_offline
+
+    def global_draw(*_a, **_k):
+        raise AssertionError("eval_offline sampled flow-matching times from the global RNG")
+
+    monkeypatch.setattr(torch.distributions.Beta, "sample", global_draw)
+    torch.manual_seed(123)
+    again = eval_offline(out, policy_dataset, stride=20, progress=False)
+    torch.manual_seed(456)
+    assert (
+        eval_offline(out, policy_dataset, stride=20, progress=False)["fm_loss"] == again["fm_loss"] == res[0]["fm_loss"]
+    )
 
 
 def test_train_refuses_missing_data(tmp_path, capsys):

@@ -16,6 +16,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
@@ -54,6 +55,9 @@ def eval_offline(
     idx = list(range(0, len(ds), stride))
     loader = torch.utils.data.DataLoader(torch.utils.data.Subset(ds, idx), batch_size=batch_size, shuffle=False)
     gen = torch.Generator().manual_seed(seed)
+    # flow-matching times from their own seeded stream too (torch's Beta sampler has no generator
+    # argument, and the global RNG's state depends on what ran before in the process)
+    time_rng = np.random.default_rng(seed)
     groups = cfg.action_groups or ACTION_GROUPS
     sums = {split: {g: 0.0 for g in groups} for split in ("contact", "free", "all")}
     counts = {split: {g: 0 for g in groups} for split in sums}
@@ -68,7 +72,7 @@ def eval_offline(
         b = target.shape[0]
         # fixed noise and time per batch (same for every checkpoint)
         noise = torch.randn(b, cfg.chunk_size, cfg.max_action_dim, generator=gen)
-        time = torch.distributions.Beta(cfg.time_sampling_beta_alpha, cfg.time_sampling_beta_beta).sample((b,))
+        time = torch.from_numpy(time_rng.beta(cfg.time_sampling_beta_alpha, cfg.time_sampling_beta_beta, b)).float()
         time = time * cfg.time_sampling_scale + cfg.time_sampling_offset
         policy._set_force_context(batch)
         images, img_masks = policy._preprocess_images(batch)
