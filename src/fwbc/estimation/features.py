@@ -9,7 +9,7 @@ torque is taken to be the first reading.
 State expert (no torque at all): [q, q̇, gravity direction in B, gyro, acc, leg q, q̈̂, τ_nom] (45).
 It sees motion only, so a sustained contact cannot be absorbed into its free-motion prediction.
 q̈̂ is a causal estimate of the joint acceleration: the 200 Hz difference of q̇ through a first-order
-low-pass (`ACC_LPF_HZ`; the raw difference has ≈ 3 rad/s² of noise from the 0.01 rad/s q̇ noise).
+low-pass (`ACC_LPF_HZ`; the raw difference has ≈ 2.8 rad/s² of noise from the 0.01 rad/s q̇ noise).
 τ_nom = RNEA(q, q̇, q̈̂) of the nominal arm model (the robot description, arm fixed to B) under the
 apparent gravity −(accelerometer specific force) in B: gravity, Coriolis, inertial and
 base-acceleration torques from the same state, a physics prior so the LSTM learns only what the
