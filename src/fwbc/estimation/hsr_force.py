@@ -42,6 +42,7 @@ from tqdm import tqdm
 from fwbc.estimation.features import (
     HIST_DIM,
     STATE_DIM,
+    STATE_DQ_COLS,
     accel_step,
     features_from_sample,
     features_from_stream,
@@ -418,6 +419,7 @@ class HSRForceStepModule(nn.Module):
         self.register_buffer("gate_scale", torch.from_numpy(est.gate_scale).float())
         self.z_lo, self.z_hi = float(est.z_lo), float(est.z_hi)
         self.sigma_floor = SIGMA_FLOOR_NM
+        self.dq_lo, self.dq_hi = STATE_DQ_COLS
 
     def forward(
         self,
@@ -433,7 +435,7 @@ class HSRForceStepModule(nn.Module):
         hs, cs = self.state_cell((state_x - self.state_mean) / self.state_std, (hs, cs))
         t_hist = self.hist_head(hh) * self.tau_std + self.tau_mean
         t_state = self.state_head(hs) * self.tau_std + self.tau_mean
-        speed = torch.linalg.vector_norm(state_x[..., 6:12], dim=-1, keepdim=True)  # ‖q̇‖: state features 6–11
+        speed = torch.linalg.vector_norm(state_x[..., self.dq_lo : self.dq_hi], dim=-1, keepdim=True)  # ‖q̇‖
         sigma = torch.clamp(self.gate_scale[:, 0] + self.gate_scale[:, 1] * speed, min=self.sigma_floor)
         r_norm = torch.linalg.vector_norm((tau_meas - t_state) / sigma, dim=-1)
         x = torch.clamp((r_norm - self.z_lo) / (self.z_hi - self.z_lo), 0.0, 1.0)
