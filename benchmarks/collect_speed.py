@@ -10,7 +10,7 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from fwbc.data.collect import collect  # noqa: E402
+from fwbc.runtime.collect import collect  # noqa: E402
 
 
 def main() -> None:

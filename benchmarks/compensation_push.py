@@ -17,7 +17,7 @@ from fwbc.compensation.chain import CompensationChain
 from fwbc.compensation.generator import generator_inputs
 from fwbc.control.wbc import roll_pitch_from_quat_wxyz
 from fwbc.data.stream import read_stream
-from fwbc.sim.recorder import record
+from fwbc.runtime.record import record
 
 
 def run(mode: str, seed: int, push_n: float, out: Path):

@@ -17,7 +17,7 @@ from fwbc.estimation.features import free_motion_mask
 from fwbc.estimation.gmo_si import GMOSI, identify
 from fwbc.estimation.hsr_force import HSRForce
 from fwbc.estimation.replay import samples_from_stream
-from fwbc.sim.recorder import record
+from fwbc.runtime.record import record
 
 SHIPPED = Path(__file__).resolve().parents[1] / "src" / "fwbc" / "estimation" / "checkpoints"
 

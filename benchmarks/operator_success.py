@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from fwbc.data.collect import run_episode
+from fwbc.runtime.episode import run_episode
 
 
 def main() -> None:

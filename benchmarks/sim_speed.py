@@ -16,7 +16,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
 
-from fwbc.sim.recorder import record  # noqa: E402
+from fwbc.runtime.record import record  # noqa: E402
 from fwbc.sim.robot_sim import SimRobot  # noqa: E402
 
 

@@ -5,24 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from fwbc.control.wbc import WBC, WBCCommand, roll_pitch_from_quat_wxyz
-from fwbc.sim.robot_sim import HOME_ARM_Q_RAD, SimRobot
+from fwbc.control.wbc import WBCCommand, roll_pitch_from_quat_wxyz
+from fwbc.runtime.episode import drive
+from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
 
 
 def run(seconds, u=(0.0, 0.0, 0.0), push=None, seed=0):
-    sim, wbc = SimRobot(), WBC()
-    s = sim.reset(seed=seed)
-    pos, quat, vel = [], [], []
-    for k in range(int(seconds * 200)):
-        if push is not None:
-            sim.set_ee_push(push(k / 200))
-        sim.write(wbc.step(s, WBCCommand(base_vel_cmd=np.array(u, float), arm_q_target=HOME_ARM_Q_RAD)))
-        s = sim.step()
-        gt = sim.ground_truth()
-        pos.append(gt.base_pos_m)
-        quat.append(gt.base_quat_wxyz)
-        vel.append(gt.base_vel)
-    return np.array(pos), np.array(quat), np.array(vel)
+    cmd = lambda t: WBCCommand(base_vel_cmd=np.array(u, float), arm_q_target=HOME_ARM_Q_RAD)  # noqa: E731
+    return drive(seconds, cmd, seed=seed, push_at=push)
 
 
 def main() -> None:

@@ -22,9 +22,42 @@ def test_unknown_scenario_is_an_argparse_error(capsys):
     assert "invalid choice" in capsys.readouterr().err
 
 
-def test_demo_writes_stream_and_plot(tmp_path):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
-    st = read_stream(tmp_path / "wall_seed0.parquet")
-    assert (tmp_path / "demo.png").stat().st_size > 10_000
-    assert st["gt_contact"].sum() > 200  # the push against the wall happened
-    assert np.abs(st["force_intent"][:, 0]).max() == 40.0
+def test_demo_runs_the_policy_in_closed_loop_and_writes_video_and_plots(tmp_path, capsys):
+    import json
+
+    assert main(["demo", "--out", str(tmp_path), "--max-seconds", "1.0", "--quiet"]) == 0
+    rows = json.loads((tmp_path / "demo.json").read_text())
+    assert [r["task"] for r in rows] == ["door", "wipe"]
+    for r in rows:
+        assert (tmp_path / f"{r['task']}_fwbc.mp4").stat().st_size > 5_000
+        assert (tmp_path / f"{r['task']}_fwbc.png").stat().st_size > 20_000
+        assert 0 <= r["stage_on"] <= 5 and np.isfinite(r["force_mae_n"])
+    assert "stage" in capsys.readouterr().out
+
+
+def test_rollout_prints_one_json_line_and_logs_a_replayable_episode(tmp_path, capsys):
+    import json
+
+    from fwbc.data.stream import read_stream
+
+    argv = ["rollout", "--policy", "tiny_estimated", "--task", "door", "--seed", "7", "--out", str(tmp_path)]
+    argv += ["--compensation", "on", "--max-seconds", "1.5", "--latency-ms", "80", "--quiet"]
+    assert main(argv) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    res = json.loads(line)
+    assert res["task"] == "door" and res["seed"] == 7 and res["stage"] >= 0 and not res["fell"]
+    assert res["sim_s"] == 1.5 and res["query"]["latency_ms_median"] == 80.0
+    st = read_stream(tmp_path / "stream" / "ep_000000.parquet")
+    fr = np.load(tmp_path / "frames" / "ep_000000.npz")
+    assert fr["chunk_actions"].shape[1:] == (15, 16) and len(fr["state"]) == 23
+    assert np.allclose(fr["chunk_t_ready_s"] - fr["chunk_t_obs_s"], 0.08)
+    assert st["est_valid"].all() and (st["action_source"] != "").all()
+    # the live estimate equals `fwbc estimator run` on the episode's own stream
+    import pyarrow.parquet as pq
+
+    stream = str(tmp_path / "stream" / "ep_000000.parquet")
+    assert main(["estimator", "run", "--stream", stream, "--out", str(tmp_path / "e.parquet")]) == 0
+    est = pq.read_table(tmp_path / "e.parquet").column("tau_ext_hat").combine_chunks().flatten().to_numpy()
+    est = est.reshape(-1, 6)
+    np.testing.assert_allclose(st["tau_ext_hat"], est, atol=1e-9, rtol=0)
+    assert main(["rollout", "--policy", "no_such_policy", "--task", "door", "--seed", "1", "--out", str(tmp_path)]) == 2

@@ -11,7 +11,7 @@ import numpy as np
 
 def _record(args: argparse.Namespace) -> int:
     from fwbc.data.stream import read_stream
-    from fwbc.sim.recorder import record
+    from fwbc.runtime.record import record
 
     res = record(
         args.scenario,
@@ -41,23 +41,15 @@ def _summary(st: dict, path: Path, fell: bool) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from fwbc.data.stream import read_stream
-    from fwbc.eval.plots import plot_episode
-    from fwbc.sim.recorder import record
+    from fwbc.runtime.demo import demo
 
-    out = Path(args.out)
-    res = record("wall", args.seconds, args.seed, out, push_n=args.push_n)
-    st = read_stream(res.stream_path)
-    _summary(st, res.stream_path, res.fell)
-    png = plot_episode(
-        st, out / "demo.png", title=f"drive, reach, push the wall with {args.push_n:.0f} N (seed {args.seed})"
-    )
-    print(f"plot: {png}")
-    return 1 if res.fell else 0
+    rows = demo(args.out, policy=args.policy, max_seconds=args.max_seconds, progress=not args.quiet)
+    print(f"summary: {Path(args.out) / 'demo.json'}")
+    return 0 if rows else 1
 
 
 def _collect(args: argparse.Namespace) -> int:
-    from fwbc.data.collect import collect
+    from fwbc.runtime.collect import collect
 
     if (args.task is None) == (args.mix is None):
         raise ValueError("give exactly one of --task or --mix")
@@ -75,6 +67,28 @@ def _collect(args: argparse.Namespace) -> int:
     )
     ok = sum(r["success"] for r in rows)
     print(f"{args.out}: {len(rows)} episodes, {ok} reached all five stages")
+    return 0
+
+
+def _rollout(args: argparse.Namespace) -> int:
+    import json
+
+    from fwbc.runtime.episode import rollout
+
+    res = rollout(
+        args.policy,
+        args.task,
+        args.seed,
+        args.out,
+        compensation=args.compensation,
+        latency_ms=args.latency_ms,
+        max_seconds=args.max_seconds,
+        n_action_steps=args.n_action_steps,
+        variant=args.variant,
+        progress=not args.quiet,
+    )
+    keys = ("task", "seed", "stage", "stage_times_s", "fell", "sim_s", "wall_s", "query", "compensation", "policy")
+    print(json.dumps({k: res[k] for k in keys}))
     return 0
 
 
@@ -266,11 +280,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(prog="fwbc", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
-    d = sub.add_parser("demo", help="scripted episode: drive, reach, push against a wall; stream + plot")
+    d = sub.add_parser("demo", help="the FWBC policy in closed loop on a door and a wiping episode: video, plots")
     d.add_argument("--out", default="fwbc_out")
-    d.add_argument("--seconds", type=float, default=14.0)
-    d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--push-n", type=float, default=40.0)
+    d.add_argument("--policy", default="tiny_estimated", help="the FWBC policy (force tokens from HSR-Force)")
+    d.add_argument("--max-seconds", type=float, default=25.0, help="episode length cap per task")
+    d.add_argument("--quiet", action="store_true")
     d.set_defaults(func=_demo)
 
     sim = sub.add_parser("sim", help="simulation tools").add_subparsers(dest="sim_cmd", required=True)
@@ -291,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.set_defaults(func=_record)
 
-    from fwbc.data.collect import TASKS
+    from fwbc.runtime.tasks import TASKS
 
     c = sub.add_parser("collect", help="scripted-teleoperation episodes -> WL&Arm-Sim dataset (200 Hz + LeRobot 15 Hz)")
     c.add_argument("--task", choices=TASKS)
@@ -305,6 +319,19 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood, eval (1:2)")
     c.add_argument("--no-lerobot", action="store_true", help="skip the LeRobotDataset export")
     c.set_defaults(func=_collect)
+
+    ro = sub.add_parser("rollout", help="one closed-loop episode of a policy on a task; prints one JSON line")
+    ro.add_argument("--policy", required=True, help="shipped name (tiny_none, tiny_estimated, tiny_gt) or checkpoint")
+    ro.add_argument("--task", required=True, choices=["door", "door_no_closer", "wipe", "pick_place"])
+    ro.add_argument("--seed", type=int, required=True)
+    ro.add_argument("--out", required=True)
+    ro.add_argument("--compensation", default="off", choices=["off", "on", "gt"])
+    ro.add_argument("--latency-ms", type=float, default=None, help="inference latency in sim time (default: measured)")
+    ro.add_argument("--max-seconds", type=float, default=None, help="default: the task's time limit")
+    ro.add_argument("--n-action-steps", type=int, default=None, help="actions executed per chunk (default: config)")
+    ro.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood")
+    ro.add_argument("--quiet", action="store_true", help="no progress bar")
+    ro.set_defaults(func=_rollout)
 
     est = sub.add_parser("estimator", help="HSR-Force and baselines").add_subparsers(dest="est_cmd", required=True)
     t = est.add_parser("train", help="train HSR-Force, NEXT, DF-MLP (each seed) and identify GMO-SI")

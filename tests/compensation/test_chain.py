@@ -8,7 +8,7 @@ from fwbc.compensation.chain import CompensationChain, chain_inputs_batch
 from fwbc.compensation.generator import Generator, GeneratorConfig, PostureReference, train_generator
 from fwbc.data.stream import read_stream
 from fwbc.estimation.replay import samples_from_stream
-from fwbc.sim.recorder import record
+from fwbc.runtime.record import record
 
 
 @pytest.fixture(scope="module")

@@ -4,24 +4,12 @@ import numpy as np
 import pytest
 
 from fwbc.control.wbc import WBC, WBCCommand, roll_pitch_from_quat_wxyz
+from fwbc.runtime.episode import drive
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD, SimRobot
 
 
 def simulate(seconds, command_at, seed=0, push_at=None):
-    sim, wbc = SimRobot(), WBC()
-    s = sim.reset(seed=seed)
-    gts = []
-    for k in range(int(seconds * 200)):
-        t = k / 200
-        if push_at is not None:
-            sim.set_ee_push(push_at(t))
-        sim.write(wbc.step(s, command_at(t)))
-        s = sim.step()
-        gts.append(sim.ground_truth())
-    pos = np.array([g.base_pos_m for g in gts])
-    quat = np.array([g.base_quat_wxyz for g in gts])
-    vel = np.array([g.base_vel for g in gts])
-    return pos, quat, vel
+    return drive(seconds, command_at, seed=seed, push_at=push_at)
 
 
 def hold(u=(0.0, 0.0, 0.0)):

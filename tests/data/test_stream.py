@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from fwbc.data.stream import REQUIRED_COLUMNS, StreamFileError, StreamWriter, read_stream
-from fwbc.sim.recorder import record
+from fwbc.runtime.record import record
 
 
 @pytest.fixture(scope="module")
@@ -18,8 +18,10 @@ def test_stream_has_exactly_the_design_columns(recorded):
         assert st[name].shape == ((recorded.n_ticks, width) if width else (recorded.n_ticks,))
     assert np.allclose(np.diff(st["t_s"]), 1 / 200)
     assert st["gt_contact"].dtype == bool and st["gt_contact"].any()
-    # ground truth during the push: 30 N along world x at E
+    # ground truth during the push: 30 N along world x at E, from the sample after it is applied
     on = st["phase"] == "contact-hold"
+    assert st["gt_wrench_body"][np.argmax(on), 0] == 0.0
+    on[np.argmax(on)] = False
     assert np.allclose(st["gt_wrench_body"][on][:, 0], 30.0, rtol=0.05)
 
 

@@ -7,8 +7,8 @@ import pytest
 from fwbc.data.stream import read_stream
 from fwbc.estimation.features import free_motion_mask
 from fwbc.estimation.gmo_si import GMOSI, identify
+from fwbc.runtime.record import record
 from fwbc.sim.config import SimConfig
-from fwbc.sim.recorder import record
 
 
 @pytest.fixture(scope="module")

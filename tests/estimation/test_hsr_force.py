@@ -21,7 +21,7 @@ from fwbc.estimation.hsr_force import (
     train_hsr_force,
 )
 from fwbc.estimation.replay import samples_from_stream
-from fwbc.sim.recorder import record
+from fwbc.runtime.record import record
 
 
 @pytest.fixture(scope="module")

@@ -54,11 +54,22 @@ class CompensationChain:
         self.shaper.reset()
 
     def step(self, s: ProprioSample, u_nom: np.ndarray, tau_ext_override: np.ndarray | None = None) -> ChainOutput:
+        """Estimate (or take the given load) and compensate, for a caller without its own estimator."""
         if tau_ext_override is not None:
             tau, valid = np.asarray(tau_ext_override, dtype=np.float64), True
         else:
             o = self.est.step(s)
             tau, valid = o.tau_ext_nm, o.valid
+        return self.step_estimate(s, u_nom, tau, valid, 0.0)
+
+    def step_estimate(
+        self, s: ProprioSample, u_nom: np.ndarray, tau_ext_nm: np.ndarray, valid: bool, estimate_age_s: float
+    ) -> ChainOutput:
+        """Compensate from an estimate made elsewhere (the runtime runs the estimator once per tick).
+        `estimate_age_s`: now minus the time of the sample the estimate was made from; the shaper
+        gates a stale one. An invalid estimate gates the target to zero (reached along the slew limit)."""
+        tau = np.asarray(tau_ext_nm, dtype=np.float64)
+        valid = bool(valid) and tau.shape == (6,) and bool(np.all(np.isfinite(tau)))
         d, d_ok = self.desc.step(tau) if valid else (np.array([math.nan, math.nan]), False)
         _, w_body, _ = self.proj.step(s.arm_q, tau) if valid else (None, np.full(6, np.nan), None)
         dev = self.posture.step(s.imu_quat_wxyz, s.imu_gyro, float(d[0]) if d_ok else math.inf)
@@ -68,7 +79,7 @@ class CompensationChain:
             proposal = self.gen(x[0], cues[0])
         else:
             proposal = np.zeros(3)
-        shaped = self.shaper.step(s.t_s, proposal, u_nom, 0.0 if ok else math.inf, ok)
+        shaped = self.shaper.step(s.t_s, proposal, u_nom, estimate_age_s, ok)
         return ChainOutput(shaped.u_exec, shaped.residual, proposal, w_body, shaped)
 
 

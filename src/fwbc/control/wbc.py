@@ -128,6 +128,12 @@ class WBC:
         return np.clip(np.asarray(u, float), -lim, lim)
 
     @property
+    def arm_q_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) arm joint limits of the model (rad)."""
+        mdl = self.pr.model
+        return mdl.lowerPositionLimit[self._q_arm].copy(), mdl.upperPositionLimit[self._q_arm].copy()
+
+    @property
     def base_limits(self) -> np.ndarray:
         return np.array([self.cfg.vx_limit_mps, self.cfg.vy_limit_mps, self.cfg.wz_limit_rps])
 

@@ -50,6 +50,26 @@ EXTENSION_COLUMNS: dict[str, tuple[int, pa.DataType]] = {
     "gt_arm_q": (6, pa.float64()),
     "oracle_tau_free_meas": (6, pa.float64()),  # sim-only: noise-free reading of the free dynamics
     "comp_residual": (3, pa.float64()),  # the shaped compensation residual (0 when compensation is off)
+    # what the runtime computed live at this tick (docs/runtime.md); NaN / False / "" where not run
+    "tau_ext_hat": (6, pa.float64()),  # the live estimator's τ̂_ext (gt convention)
+    "est_alpha": (0, pa.float64()),
+    "est_valid": (0, pa.bool_()),
+    "est_age_s": (0, pa.float64()),  # loop time minus the time of the sample the estimate came from
+    "comp_proposal": (3, pa.float64()),  # the generator's proposal before shaping
+    "comp_gated": (0, pa.bool_()),  # the shaper forced the residual's target to zero
+    "action_source": (0, pa.string()),  # which chunk / index (or hold) the actor executed
+    "event": (0, pa.string()),  # a fault or reaction at this tick ("" when none)
+}
+# columns a writer may leave out (filled with their "not run" value)
+OPTIONAL_DEFAULTS: dict[str, object] = {
+    "tau_ext_hat": np.full(6, np.nan),
+    "est_alpha": float("nan"),
+    "est_valid": False,
+    "est_age_s": float("nan"),
+    "comp_proposal": np.zeros(3),
+    "comp_gated": False,
+    "action_source": "",
+    "event": "",
 }
 STREAM_COLUMNS = {**REQUIRED_COLUMNS, **EXTENSION_COLUMNS}
 
@@ -71,11 +91,11 @@ class StreamWriter:
         self.n_rows = 0
 
     def append(self, row: dict) -> None:
-        missing = self._cols.keys() - row.keys()
+        missing = self._cols.keys() - row.keys() - OPTIONAL_DEFAULTS.keys()
         if missing:
             raise KeyError(f"stream row lacks columns: {sorted(missing)}")
         for k, lst in self._cols.items():
-            lst.append(row[k])
+            lst.append(row[k] if k in row else OPTIONAL_DEFAULTS[k])
         self.n_rows += 1
 
     def table(self) -> pa.Table:

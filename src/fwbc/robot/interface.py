@@ -22,7 +22,7 @@ class ProprioSample:
     arm_q: np.ndarray  # (6,) rad
     arm_dq: np.ndarray  # (6,) rad/s
     arm_tau_meas: np.ndarray  # (6,) N·m, current-sensor reading (not the true joint torque)
-    arm_tau_cmd: np.ndarray  # (6,) N·m, torque the drivers were commanded at this tick
+    arm_tau_cmd: np.ndarray  # (6,) N·m, torque command in force while this sample was taken (the previous tick's)
     gripper_q: float  # m, one finger's stroke (0 = closed)
     leg_q: np.ndarray  # (12,) rad, FL FR RL RR × (ab/ad, hip, knee)
     leg_dq: np.ndarray  # (12,) rad/s

@@ -5,31 +5,34 @@ import mujoco
 import numpy as np
 import pytest
 
-from fwbc.control.wbc import WBC
-from fwbc.data.collect import make_task
+from fwbc.runtime.actors import OperatorActor
+from fwbc.runtime.episode import start_task
+from fwbc.runtime.loop import ControlLoop
+from fwbc.runtime.tasks import make_task
 from fwbc.sim.robot_sim import SimRobot
-from fwbc.sim.tasks.base import StageTracker
+
+
+class StageRecorder:
+    """Loop subscriber: the stage conditions and latched stage of every tick."""
+
+    def on_episode_start(self, loop):
+        self.conds, self.stages = [], []
+
+    def on_tick(self, d):
+        self.conds.append(d.conditions)
+        self.stages.append(d.stage)
+
+    def on_episode_end(self, loop, result):
+        pass
 
 
 def run_operator(name: str, seed: int = 3):
-    task, op_cls = make_task(name, seed, 0)
-    sim = SimRobot(world_xml=task.world_xml(), equality_xml=task.equality_xml())
-    wbc = WBC()
-    s = sim.reset(seed=seed, base_xy_yaw=task.base_start())
-    task.setup(sim)
-    op = op_cls(task, wbc)
-    tracker, conds, stages = StageTracker(), [], []
-    for _ in range(int(task.max_seconds * 200)):
-        out = op.command(s.t_s, s, sim)
-        sim.write(wbc.step(s, out.cmd))
-        task.step_physics(sim)
-        s = sim.step()
-        c = task.stage_conditions(sim)
-        conds.append(c)
-        stages.append(tracker.update(c))
-        if op.done:
-            break
-    return np.array(conds), np.array(stages), task, sim
+    task, op_cls, sim, wbc, s = start_task(name, seed)
+    rec = StageRecorder()
+    loop = ControlLoop(sim, wbc, OperatorActor(op_cls(task, wbc), sim), world=sim, task=task, subscribers=[rec])
+    loop.reset(s)
+    loop.run(int(task.max_seconds * 200))
+    return np.array(rec.conds), np.array(rec.stages), task, sim
 
 
 @pytest.mark.parametrize("name", ["pick_place", "door", "wipe"])

@@ -13,17 +13,16 @@ import pytest
 from fwbc.data.collect import (
     ACTION_NAMES,
     METADATA_ONLY_COLUMNS,
-    PAPER_MIX,
     STATE_NAMES,
     DatasetFileError,
-    collect,
     dataset_info,
     lerobot_features,
-    plan_episodes,
     read_manifest,
 )
 from fwbc.data.stream import StreamFileError, read_stream
 from fwbc.interaction import contact_descriptor_batch
+from fwbc.runtime.collect import PAPER_MIX, collect, plan_episodes
+from fwbc.runtime.episode import run_episode
 
 
 @pytest.fixture(scope="module")
@@ -56,6 +55,37 @@ def test_lerobot_roundtrip_and_frame_stream_alignment(dataset):
         assert fr["observation.images.hand"].shape == (3, 48, 48)
         assert fr["task"] == "hold the 0.36 kg payload" or fr["task"] == "hold the 0.72 kg payload"
     assert st["payload_kg"][0] in (0.36, 0.72)
+
+
+def test_live_observation_equals_the_training_frame(dataset, tmp_path):
+    """Replaying a collected episode, the observation the runtime builds live is what training reads:
+    LeRobot's frame (state, images, ground-truth history and mask exactly) and the estimated history
+    that `fwbc.policy.data` rebuilds from the stream (≤ 1e-6, mask exactly)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from fwbc.compensation.chain import SHIPPED
+    from fwbc.estimation.hsr_force import HSRForce
+    from fwbc.policy.data import estimated_histories
+
+    row = read_manifest(dataset)[0]
+    live = run_episode(
+        row["task"], 0, row["seed"], tmp_path, cameras=True, image_px=48, estimator=HSRForce.load(SHIPPED / "hsr_force")
+    )
+    assert live.n_ticks == row["n_ticks"]
+    fr = np.load(tmp_path / live.frames)
+    ds = LeRobotDataset("fwbc/wlarm_sim", root=dataset / "lerobot")
+    est_v, est_m = estimated_histories(dataset, progress=False)[row["episode"]]
+    assert len(ds) == len(fr["state"]) == len(est_v)
+    for j in range(0, len(ds), 17):
+        item = ds[j]
+        assert np.array_equal(item["observation.state"].numpy(), fr["state"][j])
+        assert np.array_equal(item["observation.interaction_gt"].numpy(), fr["interaction_gt"][j])
+        assert np.array_equal(item["observation.interaction_gt_mask"].numpy(), fr["interaction_gt_mask"][j])
+        for c in ("base", "hand", "third"):  # LeRobot stores lossless images: CHW float in [0, 1]
+            stored = np.round(item[f"observation.images.{c}"].numpy().transpose(1, 2, 0) * 255)
+            assert np.abs(stored - fr[c][j]).max() <= 1.0
+        assert np.array_equal(est_m[j], fr["interaction_est_mask"][j])
+        np.testing.assert_allclose(est_v[j], fr["interaction_est"][j], atol=1e-6)
 
 
 def test_force_intent_is_never_a_model_input():

@@ -1,0 +1,265 @@
+"""Actors: who decides what the robot does. The loop asks an actor once per tick for that tick's
+command; a 15 Hz actor (a policy) answers from the action chunk it is executing and is handed a
+`PolicyObservation` on the ticks that start a 15 Hz frame.
+
+- `OperatorActor`: the scripted hybrid position–force operator (data collection). It still acts at
+  200 Hz through its own code (its contact behaviour lives there, not in the recorded action:
+  docs/runtime.md); the force-task issue moves it behind the action interface.
+- `PolicyActor`: a pi05_force checkpoint (local) or any `infer(obs) -> chunk` callable (remote).
+- `ChunkExecutor`: chunks → one action per 200 Hz tick, time-aligned and interpolated.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fwbc.control.wbc import WBC, WBCCommand
+from fwbc.robot.interface import ProprioSample
+from fwbc.runtime.observation import N_ACTION, PolicyObservation, policy_batch
+from fwbc.runtime.spec import POLICY_HZ, PolicySpec, check_compatible
+
+
+@dataclass
+class TickCommand:
+    cmd: WBCCommand  # cmd.base_vel_cmd: what goes to the compensation chain (or the WBC when it is off)
+    base_cmd_nom: np.ndarray  # (3,) the task-level base command (before any body support)
+    phase: str = "policy"
+    force_intent_b: np.ndarray = field(default_factory=lambda: np.zeros(3))  # metadata only
+    action_source: str = ""  # "chunk <id> @ <index>" / "hold: …" (logged)
+
+
+class OperatorActor:
+    """The scripted operator as an actor (it reads privileged sim state, as a human would see)."""
+
+    needs_observation = False
+
+    def __init__(self, operator, sim):
+        self.op, self.sim = operator, sim
+
+    @property
+    def done(self) -> bool:
+        return self.op.done
+
+    def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
+        out = self.op.command(s.t_s, s, self.sim)
+        return TickCommand(out.cmd, out.base_cmd_nom, out.phase, out.force_intent_b, "operator")
+
+
+class ScriptedActor:
+    """A command per tick from a function of time (WBC checks and benchmarks); `push_at(t)`
+    optionally sets a scripted external force at the hand (world frame, N) on the sim first."""
+
+    needs_observation = False
+    done = False
+
+    def __init__(self, command_at: Callable[[float], WBCCommand], sim=None, push_at=None):
+        self.command_at, self.sim, self.push_at = command_at, sim, push_at
+
+    def tick(self, k: int, t_s: float, s: ProprioSample, obs) -> TickCommand:
+        if self.push_at is not None:
+            self.sim.set_ee_push(self.push_at(t_s))
+        cmd = self.command_at(t_s)
+        return TickCommand(cmd, np.asarray(cmd.base_vel_cmd, float).copy(), "scripted", np.zeros(3), "scripted")
+
+
+# ---- chunk execution -------------------------------------------------------------------------
+@dataclass
+class Chunk:
+    chunk_id: int
+    actions: np.ndarray  # (H, 16)
+    t_obs_s: float  # action i is meant for t_obs + i / fps
+    t_ready_s: float  # when it reaches the robot (observation time + inference latency)
+
+
+class ChunkExecutor:
+    """Executes action chunks at 200 Hz.
+
+    Action i of a chunk is meant for `t_obs + i/fps`, so the action at time t is the chunk evaluated
+    at u = (t − t_obs)·fps, linearly interpolated between neighbouring actions (200/15 is not a whole
+    number, so LeRobot's `ActionInterpolator` does not apply). A chunk takes over when it arrives
+    (`t_ready`); actions whose time passed during inference are skipped (a slow policy acts late, as on
+    a robot). Past the chunk's last action the last action is held — never extrapolated; before the
+    first chunk the hold action (the pose at reset, base still) is executed.
+    """
+
+    def __init__(self, fps: float = POLICY_HZ, n_action_steps: int = 8):
+        self.fps, self.n_action_steps = float(fps), int(n_action_steps)
+        self.reset(np.zeros(N_ACTION))
+
+    def reset(self, hold_action: np.ndarray) -> None:
+        self.hold = np.asarray(hold_action, np.float64).copy()
+        self.active: Chunk | None = None
+        self.pending: list[Chunk] = []
+        self.history: list[Chunk] = []  # every chunk pushed this episode (the episode log keeps them)
+        self._next_id = 0
+
+    def push(self, actions: np.ndarray, t_obs_s: float, t_ready_s: float) -> Chunk:
+        a = np.asarray(actions, np.float64)
+        if a.ndim != 2 or a.shape[1] != len(self.hold) or len(a) == 0:
+            raise ValueError(f"action chunk must be (H, {len(self.hold)}), got {a.shape}")
+        c = Chunk(self._next_id, a, float(t_obs_s), float(t_ready_s))
+        self._next_id += 1
+        self.pending.append(c)
+        self.history.append(c)
+        return c
+
+    def in_flight(self, t_s: float) -> bool:
+        return any(c.t_ready_s > t_s for c in self.pending)
+
+    def steps_used(self, t_s: float) -> float:
+        """How many of the active chunk's actions are behind us (∞ with no chunk)."""
+        return math.inf if self.active is None else (t_s - self.active.t_obs_s) * self.fps
+
+    def needs_query(self, t_s: float, lead_steps: int = 0) -> bool:
+        """No chunk in flight and the active one is `n_action_steps − lead` steps in (or absent).
+        Half a step of slack: frames fall on 200 Hz ticks, so frame times are not exact multiples of 1/15 s."""
+        return not self.in_flight(t_s) and self.steps_used(t_s) >= self.n_action_steps - lead_steps - 0.5
+
+    def action_at(self, t_s: float) -> tuple[np.ndarray, str]:
+        arrived = [c for c in self.pending if c.t_ready_s <= t_s + 1e-12]
+        if arrived:
+            self.active = arrived[-1]
+            self.pending = [c for c in self.pending if c.t_ready_s > t_s + 1e-12]
+        if self.active is None:
+            return self.hold.copy(), "hold: no chunk yet"
+        c = self.active
+        u = max((t_s - c.t_obs_s) * self.fps, 0.0)
+        last = len(c.actions) - 1
+        if u >= last:
+            return c.actions[last].copy(), f"hold: chunk {c.chunk_id} used up"
+        i = int(u)
+        w = u - i
+        return (1 - w) * c.actions[i] + w * c.actions[i + 1], f"chunk {c.chunk_id} @ {u:.2f}"
+
+
+def action_to_command(a: np.ndarray, wbc: WBC, stroke_m: float) -> WBCCommand:
+    """The 16-D action → the WBC: arm joint targets (clipped to the joint limits), gripper stroke
+    (clipped to [0, stroke]), nominal base command (the WBC clips it to its limits). The E-pose part
+    (dims 10–15) restates the arm targets and is not executed."""
+    lo, hi = wbc.arm_q_limits
+    return WBCCommand(
+        base_vel_cmd=np.asarray(a[7:10], np.float64).copy(),
+        arm_q_target=np.clip(a[0:6], lo, hi),
+        gripper_q_target=float(np.clip(a[6], 0.0, stroke_m)),
+    )
+
+
+class PolicyActor:
+    """A policy behind the action interface, queried at 15 Hz on the loop's frames.
+
+    `infer(obs) -> (H, 16) chunk` is the policy; `local_policy(checkpoint)` builds it for a pi05_force
+    checkpoint, the serving issue's client builds a remote one. Inference latency is modelled in sim
+    time: `latency_s=None` uses the measured wall time of each query, a number fixes it. A new chunk
+    is asked for `lead` frames before the active one reaches `n_action_steps`, lead = the last
+    latency in frames (so with a slow policy the next chunk is on its way in time)."""
+
+    needs_observation = True
+    done = False
+
+    def __init__(
+        self,
+        infer: Callable[[PolicyObservation], np.ndarray],
+        spec: PolicySpec,
+        wbc: WBC,
+        stroke_m: float,
+        latency_s: float | None = None,
+        n_action_steps: int | None = None,
+    ):
+        self.infer, self.spec, self.wbc, self.stroke_m = infer, spec, wbc, stroke_m
+        self.latency_s = latency_s
+        self.exec = ChunkExecutor(spec.fps, n_action_steps or spec.n_action_steps)
+        self.queries: list[dict] = []
+        self._last_valid = None
+
+    def reset(self, hold_action: np.ndarray) -> None:
+        self.exec.reset(hold_action)
+        self.queries = []
+        self._last_valid = np.asarray(hold_action, np.float64).copy()
+        if hasattr(self.infer, "reset"):
+            self.infer.reset()
+
+    def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
+        last_lat = self.queries[-1]["latency_s"] if self.queries else 0.0
+        lead = math.ceil(last_lat * self.exec.fps - 1e-9)
+        if obs is not None and self.exec.needs_query(t_s, lead):
+            t0 = time.perf_counter()
+            chunk = np.asarray(self.infer(obs), np.float64)
+            wall = time.perf_counter() - t0
+            lat = wall if self.latency_s is None else float(self.latency_s)
+            c = self.exec.push(chunk, obs.t_s, t_s + lat)
+            self.queries.append(
+                {"chunk_id": c.chunk_id, "t_obs_s": obs.t_s, "t_ready_s": c.t_ready_s, "latency_s": lat, "wall_s": wall}
+            )
+        a, source = self.exec.action_at(t_s)
+        if not np.all(np.isfinite(a)):  # a broken chunk: keep executing the last good action
+            a, source = self._last_valid.copy(), "hold: non-finite action"
+        self._last_valid = a
+        cmd = action_to_command(a, self.wbc, self.stroke_m)
+        return TickCommand(cmd, cmd.base_vel_cmd.copy(), "policy", np.zeros(3), source)
+
+
+class ExternalActor:
+    """Actions handed in from outside (the Gymnasium env): one action per 15 Hz frame, linearly
+    interpolated from the previous one over the frame (a 1-step chunk per frame)."""
+
+    needs_observation = False
+    done = False
+
+    def __init__(self, wbc: WBC, stroke_m: float):
+        self.wbc, self.stroke_m = wbc, stroke_m
+        self.reset(np.zeros(N_ACTION))
+
+    def reset(self, hold_action: np.ndarray) -> None:
+        self.prev = self.next = np.asarray(hold_action, np.float64).copy()
+        self.t0, self.t1 = 0.0, 1.0 / POLICY_HZ
+
+    def set_action(self, a: np.ndarray, t_s: float) -> None:
+        self.prev, self.next = self.current(t_s), np.asarray(a, np.float64).copy()
+        self.t0, self.t1 = t_s, t_s + 1.0 / POLICY_HZ
+
+    def current(self, t_s: float) -> np.ndarray:
+        w = min(max((t_s - self.t0) / (self.t1 - self.t0), 0.0), 1.0)
+        return (1 - w) * self.prev + w * self.next
+
+    def tick(self, k, t_s, s, obs) -> TickCommand:
+        cmd = action_to_command(self.current(t_s), self.wbc, self.stroke_m)
+        return TickCommand(cmd, cmd.base_vel_cmd.copy(), "env", np.zeros(3), "env")
+
+
+class LocalPolicy:
+    """`infer(obs) -> (H, 16)` for a pi05_force checkpoint: the dataset's keys → LeRobot's
+    preprocessor → `predict_action_chunk` (flow-matching noise from a seeded generator, so a
+    rollout is reproducible) → postprocessor (unnormalise)."""
+
+    def __init__(self, checkpoint, image_px: int | None = None, seed: int = 0):
+        import torch
+
+        from fwbc.policy.train import load_policy
+
+        self.policy, self.pre, self.post = load_policy(checkpoint)
+        self.policy.eval()
+        self.spec = PolicySpec.from_config(self.policy.config)
+        check_compatible(self.spec, image_px)
+        self.seed = seed
+        self._gen = torch.Generator().manual_seed(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        import torch
+
+        self._gen = torch.Generator().manual_seed(self.seed if seed is None else seed)
+        self.policy.reset()
+
+    def __call__(self, obs: PolicyObservation) -> np.ndarray:
+        import torch
+
+        cfg = self.policy.config
+        batch = self.pre(policy_batch(obs, self.spec.cameras, self.spec.force_source))
+        noise = torch.randn(1, cfg.chunk_size, cfg.max_action_dim, generator=self._gen)
+        with torch.no_grad():
+            chunk = self.policy.predict_action_chunk(batch, noise=noise)[..., : self.spec.action_dim]
+        return self.post(chunk)[0].float().cpu().numpy()

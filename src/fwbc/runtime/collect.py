@@ -1,0 +1,95 @@
+"""`fwbc collect`: scripted-teleoperation episodes → the WL&Arm-Sim dataset (layout and crash
+safety: `fwbc.data.collect`). Each episode runs through the one control loop (`run_episode`)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from fwbc.data.collect import append_manifest, export_lerobot, read_manifest
+from fwbc.runtime.episode import run_episode
+from fwbc.runtime.tasks import TASKS
+
+PAPER_MIX = {
+    "pick_place": 0.41,
+    "wipe": 0.25,
+    "door": 0.16,
+    "door_no_closer": 0.05,
+    "excite": 0.05,
+    "calib": 0.05,
+    "touch": 0.03,
+}
+
+
+def plan_episodes(task: str | None, mix: str | None, n: int, seed: int) -> list[tuple[int, str, int]]:
+    """[(episode index, task, seed)] — deterministic, so `--resume` re-derives the same plan."""
+    if n <= 0:
+        raise ValueError(f"--episodes must be positive, got {n}")
+    if mix is not None:
+        if mix != "paper":
+            raise ValueError(f"unknown mix {mix!r} (only 'paper')")
+        names = list(PAPER_MIX)
+        quota = np.array([PAPER_MIX[k] for k in names]) * n
+        counts = np.floor(quota).astype(int)
+        for i in np.argsort(-(quota - counts))[: n - counts.sum()]:  # largest remainders
+            counts[i] += 1
+        order = [name for name, c in zip(names, counts, strict=True) for _ in range(c)]
+        rng = np.random.default_rng(seed)
+        rng.shuffle(order)
+    else:
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}")
+        order = [task] * n
+    return [(i, name, seed * 100_003 + i) for i, name in enumerate(order)]
+
+
+def collect(
+    out_dir: str | os.PathLike,
+    *,
+    task: str | None = None,
+    mix: str | None = None,
+    episodes: int = 1,
+    seed: int = 0,
+    resume: bool = False,
+    cameras: bool = True,
+    image_px: int = 96,
+    variant: str = "",
+    export: bool = True,
+    progress: bool = True,
+) -> list[dict]:
+    out = Path(out_dir)
+    plan = plan_episodes(task, mix, episodes, seed)
+    done = read_manifest(out)
+    if done and not resume:
+        raise ValueError(f"{out} already holds {len(done)} episodes: pass --resume to continue, or a new --out")
+    meta = {
+        "task": task,
+        "mix": mix,
+        "episodes": episodes,
+        "seed": seed,
+        "cameras": cameras,
+        "image_px": image_px,
+        "variant": variant,
+    }
+    meta_path = out / "collect.json"
+    if resume and meta_path.exists():
+        old = json.loads(meta_path.read_text())
+        if {k: old.get(k) for k in meta} != meta:
+            raise ValueError(f"{out}: --resume with different settings than the first run: {old} vs {meta}")
+    out.mkdir(parents=True, exist_ok=True)
+    meta_path.write_text(json.dumps(meta, indent=2))
+    for stray in list(out.glob("*/*.tmp*")):  # the episode a crash interrupted
+        stray.unlink()
+    have = {row["episode"] for row in done}
+    todo = [p for p in plan if p[0] not in have]
+    for ep, name, ep_seed in tqdm(todo, desc="collect", unit="episode", disable=not progress):
+        summary = run_episode(name, ep, ep_seed, out, cameras=cameras, image_px=image_px, variant=variant)
+        append_manifest(out, summary)
+    rows = read_manifest(out)
+    if export:
+        export_lerobot(out, rows, image_px if cameras else None)
+    return rows

@@ -1,0 +1,254 @@
+"""Whole episodes through the one loop: a scripted-operator demonstration (`run_episode`, what
+`fwbc collect` records) and a closed-loop policy rollout (`rollout`, `fwbc rollout`)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from fwbc.control.wbc import WBC
+from fwbc.data.collect import EpisodeSummary
+from fwbc.runtime.actors import LocalPolicy, OperatorActor, PolicyActor
+from fwbc.runtime.log import EpisodeLog
+from fwbc.runtime.loop import ControlLoop, LoopResult
+from fwbc.runtime.observation import CAMERAS, Cameras
+from fwbc.runtime.tasks import make_task
+from fwbc.sim.config import SimConfig
+from fwbc.sim.robot_sim import SimRobot
+
+
+def _metrics(task) -> dict:
+    return {k: (float(v) if isinstance(v, (int, float, np.floating)) else v) for k, v in task.metrics().items()}
+
+
+def start_task(task_name: str, seed: int, episode: int = 0, variant: str = "", config: SimConfig | None = None):
+    """(task, operator class, sim, wbc, first sample): the sim built for the task and reset."""
+    task, op_cls = make_task(task_name, seed, episode, variant)
+    cfg = config or SimConfig()
+    sim = SimRobot(cfg, world_xml=task.world_xml(), equality_xml=task.equality_xml())
+    wbc = WBC(figures=cfg.figures)
+    s = sim.reset(seed=seed, base_xy_yaw=task.base_start())
+    task.setup(sim)
+    return task, op_cls, sim, wbc, s
+
+
+def run_episode(
+    task_name: str,
+    episode: int,
+    seed: int,
+    out_dir: Path,
+    cameras: bool = True,
+    image_px: int = 96,
+    variant: str = "",
+    config: SimConfig | None = None,
+    estimator=None,
+) -> EpisodeSummary:
+    """One scripted-operator episode, written as `stream/ep_N.parquet` + `frames/ep_N.npz`.
+    With an `estimator` its live estimate is logged too (stream `tau_ext_hat`, frames
+    `interaction_est`); it never changes what the operator does."""
+    task, op_cls, sim, wbc, s = start_task(task_name, seed, episode, variant, config)
+    op = op_cls(task, wbc)  # a recording's scenario sets itself up here (e.g. the payload in the gripper)
+    stem = f"ep_{episode:06d}"
+    out_dir = Path(out_dir)
+    log = EpisodeLog(
+        out_dir / "stream" / f"{stem}.parquet",
+        out_dir / "frames" / f"{stem}.npz",
+        episode,
+        getattr(task, "payload_kg", 0.0),
+    )
+    cams = Cameras(sim.model, image_px) if cameras else None
+    loop = ControlLoop(
+        sim,
+        wbc,
+        OperatorActor(op, sim),
+        world=sim,
+        task=task,
+        estimator=estimator,
+        cameras=cams,
+        frames=True,
+        subscribers=[log],
+    )
+    loop.reset(s)
+    try:
+        res = loop.run(int(task.max_seconds * sim.control_hz))
+    finally:
+        if cams is not None:
+            cams.close()
+    return EpisodeSummary(
+        episode=episode,
+        task=task_name,
+        seed=seed,
+        success=bool(res.stage == 5),
+        stage=res.stage,
+        seconds=round(res.n_ticks / sim.control_hz, 3),
+        n_ticks=res.n_ticks,
+        n_frames=res.n_frames,
+        fell=res.fell,
+        metrics=_metrics(task),
+        stream=str(log.stream_path.relative_to(out_dir)),
+        frames=str(log.frames_path.relative_to(out_dir)),
+    )
+
+
+class BaseTrace:
+    """Loop subscriber: the true base position, orientation and velocity of every tick."""
+
+    def on_episode_start(self, loop) -> None:
+        self.pos, self.quat, self.vel = [], [], []
+
+    def on_tick(self, d) -> None:
+        self.pos.append(d.gt.base_pos_m)
+        self.quat.append(d.gt.base_quat_wxyz)
+        self.vel.append(d.gt.base_vel)
+
+    def on_episode_end(self, loop, result) -> None:
+        self.pos, self.quat, self.vel = np.array(self.pos), np.array(self.quat), np.array(self.vel)
+
+
+def drive(seconds: float, command_at, seed: int = 0, push_at=None, config: SimConfig | None = None):
+    """Run the bare robot on scripted WBC commands (and an optional hand push) through the loop;
+    returns the true base (position (T, 3), quaternion (T, 4), velocity (T, 6)) at every tick."""
+    from fwbc.runtime.actors import ScriptedActor
+
+    sim = SimRobot(config)
+    wbc = WBC(figures=sim.cfg.figures)
+    s = sim.reset(seed=seed)
+    trace = BaseTrace()
+    loop = ControlLoop(sim, wbc, ScriptedActor(command_at, sim, push_at), world=sim, subscribers=[trace])
+    loop.reset(s)
+    loop.run(int(round(seconds * sim.control_hz)))
+    return trace.pos, trace.quat, trace.vel
+
+
+def _latency_summary(queries: list[dict]) -> dict:
+    if not queries:
+        return {"n": 0}
+    lat = np.array([q["latency_s"] for q in queries]) * 1e3
+    wall = np.array([q["wall_s"] for q in queries]) * 1e3
+    return {
+        "n": len(queries),
+        "latency_ms_median": round(float(np.median(lat)), 2),
+        "latency_ms_max": round(float(lat.max()), 2),
+        "wall_ms_median": round(float(np.median(wall)), 2),
+        "wall_ms_p95": round(float(np.percentile(wall, 95)), 2),
+    }
+
+
+def make_policy(policy: str, seed: int = 0):
+    """A policy by shipped name (tiny_none, tiny_estimated, tiny_gt), checkpoint folder, or ws:// URL."""
+    if str(policy).startswith(("ws://", "wss://")):
+        raise NotImplementedError(
+            f"{policy}: a remote policy needs the policy server (issue 16, not built yet); pass a checkpoint"
+        )
+    return LocalPolicy(policy, seed=seed)
+
+
+def rollout(
+    policy: str | os.PathLike,
+    task_name: str,
+    seed: int,
+    out_dir: str | os.PathLike,
+    *,
+    compensation: str = "off",
+    latency_ms: float | None = None,
+    max_seconds: float | None = None,
+    n_action_steps: int | None = None,
+    variant: str = "",
+    episode: int = 0,
+    config: SimConfig | None = None,
+    infer=None,
+    progress: bool = False,
+    subscribers=(),
+    profile: bool = False,
+) -> dict:
+    """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
+    estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
+    log). Returns (and writes to OUT/rollout_ep_N.json) the episode's summary."""
+    from fwbc.compensation.chain import SHIPPED, CompensationChain
+    from fwbc.estimation.hsr_force import HSRForce
+
+    infer = infer or make_policy(policy, seed)
+    spec = infer.spec
+    task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config)
+    chain = CompensationChain.shipped() if compensation != "off" else None
+    est = chain.est if chain is not None else HSRForce.load(SHIPPED / "hsr_force")
+    out = Path(out_dir)
+    stem = f"ep_{episode:06d}"
+    log = EpisodeLog(out / "stream" / f"{stem}.parquet", out / "frames" / f"{stem}.npz", episode)
+    cams = Cameras(sim.model, spec.image_px, CAMERAS) if spec.image_px else None
+    actor = PolicyActor(
+        infer,
+        spec,
+        wbc,
+        sim.cfg.figures.arm.finger_stroke_m,
+        latency_s=None if latency_ms is None else latency_ms / 1e3,
+        n_action_steps=n_action_steps,
+    )
+    actor.reset(hold_action(s, wbc, sim.cfg.figures.arm.finger_stroke_m))
+    loop = ControlLoop(
+        sim,
+        wbc,
+        actor,
+        world=sim,
+        task=task,
+        estimator=est,
+        chain=chain,
+        compensation=compensation,
+        cameras=cams,
+        frames=True,
+        subscribers=[log, *subscribers],
+        stop_at_success=True,
+        profile=profile,
+    )
+    loop.reset(s)
+    seconds = task.max_seconds if max_seconds is None else max_seconds
+    try:
+        res: LoopResult = loop.run(int(math.ceil(seconds * sim.control_hz)), progress=progress, desc=task_name)
+    finally:
+        if cams is not None:
+            cams.close()
+    summary = {
+        "policy": str(policy),
+        "task": task_name,
+        "seed": seed,
+        "compensation": compensation,
+        "stage": res.stage,
+        "stage_names": list(task.stage_names[: res.stage]),
+        "stage_times_s": [round(t, 3) for t in res.stage_times_s],
+        "success": res.stage == 5,
+        "fell": res.fell,
+        "sim_s": round(res.sim_s, 3),
+        "wall_s": round(res.wall_s, 2),
+        "query": _latency_summary(actor.queries),
+        "events": len(res.events),
+        "metrics": _metrics(task),
+        "stream": str(log.stream_path),
+        "frames": str(log.frames_path),
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"rollout_{stem}.json").write_text(json.dumps(summary, indent=2))
+    if profile:
+        summary["timing"] = {k: np.array(v) for k, v in loop.timing.items()}
+    return summary
+
+
+def hold_action(s, wbc: WBC, stroke_m: float) -> np.ndarray:
+    """The action that holds the robot where it is: arm at its measured pose, gripper as it is, base still."""
+    from fwbc.robot.interface import JointCommand
+    from fwbc.runtime.observation import executed_action
+
+    jc = JointCommand(
+        arm_q_des=np.asarray(s.arm_q, float),
+        arm_dq_des=np.zeros(6),
+        arm_tau_ff=np.zeros(6),
+        leg_q_des=np.zeros(12),
+        leg_tau_ff=np.zeros(12),
+        steer_q_des=np.zeros(4),
+        wheel_dq_des=np.zeros(4),
+        gripper_q_des=float(s.gripper_q),
+    )
+    return executed_action(jc, float(np.clip(s.gripper_q, 0, stroke_m)), np.zeros(3), wbc).astype(np.float64)

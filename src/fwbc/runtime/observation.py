@@ -1,0 +1,96 @@
+"""What a policy sees and what it commands, built from the live robot — one function each, used
+by collection (the dataset's frames) and deployment (the policy's inputs), so the two cannot drift.
+
+- `policy_state`: `observation.state` (16,), in `STATE_NAMES` order.
+- `executed_action`: the 16-D `action` of a frame (`ACTION_NAMES`): what the WBC executes this tick.
+- `Cameras`: offscreen renderings of the three cameras at one size.
+- `PolicyObservation` / `policy_batch`: one frame's inputs in the keys and layout of the dataset
+  (LeRobot's `observation.*`), ready for the policy's preprocessor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from fwbc.control.wbc import WBC, roll_pitch_from_quat_wxyz
+from fwbc.data.collect import ACTION_NAMES, STATE_NAMES, body_height_m
+from fwbc.interaction.buffer import History
+from fwbc.robot.interface import JointCommand, ProprioSample
+
+CAMERAS = ("base", "hand", "third")
+N_STATE, N_ACTION = len(STATE_NAMES), len(ACTION_NAMES)
+
+
+def policy_state(s: ProprioSample, base_cmd_prev: np.ndarray, figures) -> np.ndarray:
+    """`observation.state` from one sample and the base command of the previous tick."""
+    roll, pitch = roll_pitch_from_quat_wxyz(s.imu_quat_wxyz)
+    return np.asarray(
+        [*s.arm_q, s.gripper_q, roll, pitch, *s.imu_gyro, *base_cmd_prev, body_height_m(s.leg_q, figures)],
+        np.float32,
+    )
+
+
+def executed_action(jc: JointCommand, gripper_target_m: float, base_cmd_nom: np.ndarray, wbc: WBC) -> np.ndarray:
+    """The frame's `action`: arm joint targets the WBC sent (rad), gripper stroke target (m),
+    nominal base command (m/s, m/s, rad/s), and the E pose those targets give in B (m, axis-angle rad)."""
+    ee = wbc.ee_pose_body(jc.arm_q_des)
+    return np.asarray(
+        [*jc.arm_q_des, gripper_target_m, *base_cmd_nom, *ee.translation, *pin.log3(ee.rotation)], np.float32
+    )
+
+
+class Cameras:
+    """The sim's cameras rendered offscreen at `image_px` × `image_px` (uint8 HWC); the model itself
+    turns shadows and multisampling off (robot/mjcf.py)."""
+
+    def __init__(self, model, image_px: int, names: tuple[str, ...] = CAMERAS):
+        import mujoco
+
+        self.names, self.image_px = tuple(names), int(image_px)
+        self._r = mujoco.Renderer(model, self.image_px, self.image_px)
+
+    def render(self, data) -> dict[str, np.ndarray]:
+        out = {}
+        for c in self.names:
+            self._r.update_scene(data, camera=c)
+            out[c] = self._r.render().copy()
+        return out
+
+    def close(self) -> None:
+        self._r.close()
+
+
+@dataclass
+class PolicyObservation:
+    """One 15 Hz frame's inputs. Histories: K samples at or before `t_s` (`history_at`)."""
+
+    t_s: float
+    tick: int
+    state: np.ndarray  # (16,) float32
+    task_text: str
+    images: dict[str, np.ndarray] = field(default_factory=dict)  # camera → (H, W, 3) uint8
+    interaction_gt: History | None = None
+    interaction_est: History | None = None
+
+
+def policy_batch(obs: PolicyObservation, cameras: tuple[str, ...], force_source: str) -> dict:
+    """The frame as the dataset's LeRobot sample (batch of one, images CHW float in [0, 1])."""
+    import torch
+
+    batch = {"observation.state": torch.from_numpy(obs.state[None]), "task": [obs.task_text]}
+    for c in cameras:
+        if c not in obs.images:
+            raise KeyError(f"the policy needs camera {c!r}; the runtime renders {sorted(obs.images)}")
+        img = torch.from_numpy(obs.images[c]).permute(2, 0, 1).float() / 255.0
+        batch[f"observation.images.{c}"] = img[None]
+    if force_source != "none":
+        h = obs.interaction_est if force_source == "estimated" else obs.interaction_gt
+        if h is None:
+            raise ValueError(f"the policy needs the {force_source} force history and the loop has none")
+        tag = "est" if force_source == "estimated" else "gt"
+        batch[f"observation.interaction_{tag}"] = torch.from_numpy(h.values.astype(np.float32)[None])
+        batch[f"observation.interaction_{tag}_mask"] = torch.from_numpy(h.mask[None])
+    return batch

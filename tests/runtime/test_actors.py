@@ -1,0 +1,99 @@
+"""Chunk execution: time-aligned, interpolated, held (never extrapolated) past the chunk; a slow
+policy acts late; the query cadence follows n_action_steps; broken chunks are not executed."""
+
+import numpy as np
+import pytest
+
+from fwbc.control.wbc import WBC
+from fwbc.runtime.actors import ChunkExecutor, PolicyActor, action_to_command
+from fwbc.runtime.observation import N_ACTION, PolicyObservation
+from fwbc.runtime.spec import PolicySpec
+
+DT = 1 / 200
+
+
+def ramp_chunk(h=15, start=0.0):
+    """Chunk whose every dimension equals start + i (action i)."""
+    return np.repeat((start + np.arange(h, dtype=float))[:, None], N_ACTION, axis=1)
+
+
+def test_interpolates_between_actions_and_holds_past_the_end():
+    ex = ChunkExecutor(fps=15, n_action_steps=8)
+    ex.reset(np.full(N_ACTION, -1.0))
+    a, src = ex.action_at(0.0)
+    assert np.all(a == -1.0) and src.startswith("hold")  # before any chunk: the hold action
+    ex.push(ramp_chunk(), t_obs_s=0.0, t_ready_s=0.0)
+    for t in (0.0, 0.05, 0.2, 0.5):
+        a, _ = ex.action_at(t)
+        assert a[0] == pytest.approx(t * 15)  # u = (t - t_obs)·fps, linear between actions
+    a, src = ex.action_at(5.0)
+    assert a[0] == 14.0 and "used up" in src  # the last action is held, not extrapolated
+
+
+def test_latency_skips_actions_whose_time_passed():
+    ex = ChunkExecutor(fps=15, n_action_steps=8)
+    ex.reset(np.zeros(N_ACTION))
+    ex.push(ramp_chunk(), t_obs_s=1.0, t_ready_s=1.2)  # 200 ms inference
+    a, src = ex.action_at(1.1)
+    assert np.all(a == 0.0) and src.startswith("hold")  # not arrived yet
+    a, _ = ex.action_at(1.2)
+    assert a[0] == pytest.approx(0.2 * 15)  # arrives late and starts at the action meant for now
+    with pytest.raises(ValueError, match="chunk must be"):
+        ex.push(np.zeros((15, 3)), 0.0, 0.0)
+
+
+def make_actor(latency_s, n_action_steps=8, chunk=None):
+    calls = []
+
+    def infer(obs):
+        calls.append(obs.t_s)
+        return ramp_chunk() if chunk is None else chunk
+
+    spec = PolicySpec("pi05_force", None, (), 16, 16, 15, n_action_steps, 15, "none")
+    actor = PolicyActor(infer, spec, WBC(), 0.04, latency_s=latency_s, n_action_steps=n_action_steps)
+    actor.reset(np.zeros(N_ACTION))
+    return actor, calls
+
+
+def run_frames(actor, seconds):
+    out = []
+    n_frames = 0
+    for k in range(int(seconds * 200)):
+        t = k * DT
+        obs = None
+        if k >= n_frames * 200 / 15:
+            obs = PolicyObservation(t, k, np.zeros(16, np.float32), "")
+            n_frames += 1
+        out.append(actor.tick(k, t, None, obs))
+    return out
+
+
+def test_queries_every_n_action_steps_frames_and_models_latency():
+    actor, calls = make_actor(latency_s=0.0, n_action_steps=5)
+    run_frames(actor, 2.0)
+    gaps = np.diff(calls) * 15
+    assert np.allclose(gaps, 5, atol=0.1)  # one query per 5 frames
+    slow, calls_slow = make_actor(latency_s=0.25, n_action_steps=8)
+    run_frames(slow, 3.0)
+    q = slow.queries
+    assert all(abs(x["t_ready_s"] - x["t_obs_s"] - 0.25) < DT for x in q)
+    # the next query goes out ceil(0.25·15) = 4 frames early, so chunks overlap instead of running dry
+    assert np.allclose(np.diff(calls_slow)[1:] * 15, 8 - 4, atol=0.1)
+
+
+def test_non_finite_chunk_is_not_executed():
+    bad = ramp_chunk()
+    bad[:, 0] = np.nan
+    actor, _ = make_actor(latency_s=0.0, chunk=bad)
+    out = run_frames(actor, 0.2)
+    assert all(np.all(np.isfinite(tc.cmd.arm_q_target)) for tc in out)
+    assert out[-1].action_source == "hold: non-finite action"
+
+
+def test_action_to_command_clips_to_joint_and_stroke_limits():
+    wbc = WBC()
+    lo, hi = wbc.arm_q_limits
+    cmd = action_to_command(np.full(N_ACTION, 1e3), wbc, 0.04)
+    assert np.allclose(cmd.arm_q_target, hi) and cmd.gripper_q_target == 0.04
+    cmd = action_to_command(np.full(N_ACTION, -1e3), wbc, 0.04)
+    assert np.allclose(cmd.arm_q_target, lo) and cmd.gripper_q_target == 0.0

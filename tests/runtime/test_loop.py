@@ -1,0 +1,83 @@
+"""The one loop: the live estimator equals the batch estimator on the episode's own stream (no
+train/deploy skew), ages are real, a crashing estimator is survived with compensation ramping to
+zero along the slew limit, repeated samples are not re-estimated, and MUJOCO_GL is picked."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from fwbc.compensation.chain import SHIPPED, CompensationChain
+from fwbc.compensation.shaper import NOMINAL_DT_S
+from fwbc.data.stream import read_stream
+from fwbc.estimation.hsr_force import HSRForce
+from fwbc.runtime.record import record
+from fwbc.sim.config import SensorEffects, SimConfig
+
+
+def test_live_estimates_equal_batch_on_the_recorded_stream(tmp_path):
+    res = record("push", 3.0, 2, tmp_path, push_n=-40.0, compensation="on", progress=False)
+    st = read_stream(res.stream_path)
+    assert st["est_valid"].all() and np.all(st["est_age_s"] == 0.0)
+    batch = HSRForce.load(SHIPPED / "hsr_force").run(st)  # what `fwbc estimator run` computes
+    np.testing.assert_allclose(st["tau_ext_hat"], batch["tau_ext_hat"], atol=1e-9, rtol=0)
+    np.testing.assert_allclose(st["est_alpha"], batch["alpha"], atol=1e-9, rtol=0)
+    # every column is what the live sample held: τ_cmd is the previous tick's command
+    assert np.abs(st["comp_residual"]).max() > 0.01  # the push is compensated
+
+
+class CrashingEstimator:
+    """Wraps an estimator; raises from `crash_at_s` on (a bug, a lost model, a CUDA error …)."""
+
+    def __init__(self, est, crash_at_s):
+        self.est, self.crash_at_s = est, crash_at_s
+
+    def reset(self):
+        self.est.reset()
+
+    def step(self, s):
+        if s.t_s >= self.crash_at_s:
+            raise RuntimeError("estimator died")
+        return self.est.step(s)
+
+
+def test_estimator_crash_ramps_compensation_to_zero_and_the_episode_goes_on(tmp_path):
+    chain = CompensationChain.shipped()
+    chain.est = CrashingEstimator(chain.est, crash_at_s=2.0)
+    res = record("push", 4.0, 2, tmp_path, push_n=-40.0, compensation="on", chain=chain, progress=False)
+    st = read_stream(res.stream_path)
+    assert res.n_ticks == 800 and not res.fell
+    after = st["t_s"] >= 2.0
+    assert not st["est_valid"][after].any() and st["est_valid"][~after].all()
+    assert all(e.startswith("estimator raised RuntimeError") for e in st["event"][after])
+    r = st["comp_residual"]
+    assert np.abs(r[~after]).max() > 0.01
+    slew = np.array(chain.shaper.cfg.slew_per_s) * NOMINAL_DT_S
+    assert np.all(np.abs(np.diff(r, axis=0)) <= slew + 1e-12)  # never a jump
+    assert np.all(r[st["t_s"] >= 2.5] == 0.0)  # at zero within the ramp time
+    assert np.all(np.isfinite(st["base_cmd_exec"]))
+
+
+def test_sensing_latency_gives_real_ages_and_repeated_samples_are_not_reestimated(tmp_path):
+    cfg = SimConfig(sensors=SensorEffects(latency_ticks=2))
+    res = record("stand", 0.5, 0, tmp_path, compensation="on", config=cfg, progress=False)
+    st = read_stream(res.stream_path)
+    # the first sample is handed out three times while the delay line fills
+    assert list(st["event"][:3]) == ["", "repeated sample", "repeated sample"]
+    np.testing.assert_allclose(st["est_age_s"][3:], 0.010, atol=1e-9)
+    assert st["est_valid"].all()
+
+
+def test_mujoco_gl_is_picked_without_a_display():
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
+    cmd = [sys.executable, "-c", "import fwbc, os; print(os.environ['MUJOCO_GL'])"]
+    assert subprocess.run(cmd, env=env, capture_output=True, text=True).stdout.strip() == "egl"
+    env["MUJOCO_GL"] = "osmesa"  # a user's choice wins
+    assert subprocess.run(cmd, env=env, capture_output=True, text=True).stdout.strip() == "osmesa"
+
+
+def test_bad_compensation_mode_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="compensation"):
+        record("stand", 0.1, 0, tmp_path, compensation="maybe", progress=False)
