@@ -86,6 +86,7 @@ def _rollout(args: argparse.Namespace) -> int:
         n_action_steps=args.n_action_steps,
         variant=args.variant,
         progress=not args.quiet,
+        rtc=args.rtc,
     )
     keys = ("task", "seed", "stage", "stage_times_s", "fell", "sim_s", "wall_s", "query", "compensation", "policy")
     print(json.dumps({k: res[k] for k in keys}))
@@ -283,7 +284,7 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="the FWBC policy in closed loop on a door and a wiping episode: video, plots")
     d.add_argument("--out", default="fwbc_out")
     d.add_argument("--policy", default="tiny_estimated", help="the FWBC policy (force tokens from HSR-Force)")
-    d.add_argument("--max-seconds", type=float, default=25.0, help="episode length cap per task")
+    d.add_argument("--max-seconds", type=float, default=None, help="episode length cap (default: the task's limit)")
     d.add_argument("--quiet", action="store_true")
     d.set_defaults(func=_demo)
 
@@ -330,6 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--max-seconds", type=float, default=None, help="default: the task's time limit")
     ro.add_argument("--n-action-steps", type=int, default=None, help="actions executed per chunk (default: config)")
     ro.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood")
+    ro.add_argument("--rtc", action="store_true", help="real-time chunking (LeRobot's RTC guidance)")
     ro.add_argument("--quiet", action="store_true", help="no progress bar")
     ro.set_defaults(func=_rollout)
 

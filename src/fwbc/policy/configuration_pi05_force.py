@@ -85,7 +85,7 @@ class PI05ForceConfig(PI05Config):
 
 
 def tiny_config(**overrides) -> PI05ForceConfig:
-    """The CPU preset: ~0.4 M parameters, 48 px images, 15-step chunks (1 s at 15 Hz)."""
+    """The CPU preset: ~0.4 M parameters, images resized to 48 px inside π0.5, 15-step chunks (1 s at 15 Hz)."""
     base = dict(
         size_preset="tiny",
         dtype="float32",

@@ -5,7 +5,7 @@ On the held-out episodes (the last `heldout_fraction` by episode index, as in tr
 different checkpoints are comparable:
 - `fm_loss`: π0.5's flow-matching loss (normalised action space, padded steps included, as trained);
 - action error: the predicted chunk (10 Euler steps, unnormalised) against the recorded chunk, mean
-  absolute error per action group — arm joint targets (rad), gripper target (rad), nominal base
+  absolute error per action group — arm joint targets (rad), gripper target (m of finger stroke), nominal base
   command (vx, vy in m/s, ωz in rad/s) — over the chunk's real (not padded) steps.
 Frames are split into contact and free by the ground-truth descriptor at the frame: contact when the
 newest valid sample has s ≥ `contact_s_nm` (1 N·m, ~3× the estimators' free-motion residual R90).

@@ -188,7 +188,10 @@ class PolicyActor:
         lead = math.ceil(last_lat * self.exec.fps - 1e-9)
         if obs is not None and self.exec.needs_query(t_s, lead):
             t0 = time.perf_counter()
-            chunk = np.asarray(self.infer(obs), np.float64)
+            if getattr(self.infer, "rtc", False):  # RTC freezes the actions executed while it thinks
+                chunk = np.asarray(self.infer(obs, inference_delay=lead), np.float64)
+            else:
+                chunk = np.asarray(self.infer(obs), np.float64)
             wall = time.perf_counter() - t0
             lat = wall if self.latency_s is None else float(self.latency_s)
             c = self.exec.push(chunk, obs.t_s, t_s + lat)
@@ -234,9 +237,16 @@ class ExternalActor:
 class LocalPolicy:
     """`infer(obs) -> (H, 16)` for a pi05_force checkpoint: the dataset's keys → LeRobot's
     preprocessor → `predict_action_chunk` (flow-matching noise from a seeded generator, so a
-    rollout is reproducible) → postprocessor (unnormalise)."""
+    rollout is reproducible) → postprocessor (unnormalise).
 
-    def __init__(self, checkpoint, image_px: int | None = None, seed: int = 0):
+    `rtc=True` turns on Real-Time Chunking with LeRobot's own implementation (`RTCConfig` and the
+    policy's RTC processor, which guides the new chunk towards the previous chunk's remaining actions
+    over the first `inference_delay` steps). The leftover is taken by time (the previous chunk from
+    this observation's time on, in the model's normalised space) rather than with LeRobot's
+    `ActionQueue`, whose index-per-15-Hz-step consumption does not fit a time-indexed executor that
+    interpolates to 200 Hz; latency is tracked by the actor (in sim time) rather than `LatencyTracker`."""
+
+    def __init__(self, checkpoint, image_px: int | None = None, seed: int = 0, rtc: bool = False):
         import torch
 
         from fwbc.policy.train import load_policy
@@ -247,19 +257,37 @@ class LocalPolicy:
         check_compatible(self.spec, image_px)
         self.seed = seed
         self._gen = torch.Generator().manual_seed(seed)
+        self.rtc = bool(rtc)
+        if self.rtc:
+            from lerobot.policies.rtc.configuration_rtc import RTCConfig
+
+            if not self.policy.supports_rtc():
+                raise ValueError(f"{checkpoint}: this policy does not support real-time chunking")
+            self.policy.config.rtc_config = RTCConfig(execution_horizon=self.spec.n_action_steps)
+            self.policy.init_rtc_processor()
+        self._raw = None  # the last chunk in the model's space, for RTC
+        self._raw_t_obs = 0.0
 
     def reset(self, seed: int | None = None) -> None:
         import torch
 
         self._gen = torch.Generator().manual_seed(self.seed if seed is None else seed)
         self.policy.reset()
+        self._raw = None
 
-    def __call__(self, obs: PolicyObservation) -> np.ndarray:
+    def __call__(self, obs: PolicyObservation, inference_delay: int = 0) -> np.ndarray:
         import torch
 
         cfg = self.policy.config
         batch = self.pre(policy_batch(obs, self.spec.cameras, self.spec.force_source))
         noise = torch.randn(1, cfg.chunk_size, cfg.max_action_dim, generator=self._gen)
+        kwargs = {}
+        if self.rtc and self._raw is not None:
+            start = int(round((obs.t_s - self._raw_t_obs) * self.spec.fps))
+            left = self._raw[:, start:]
+            if left.shape[1] > 0:
+                kwargs = {"inference_delay": int(inference_delay), "prev_chunk_left_over": left}
         with torch.no_grad():
-            chunk = self.policy.predict_action_chunk(batch, noise=noise)[..., : self.spec.action_dim]
-        return self.post(chunk)[0].float().cpu().numpy()
+            raw = self.policy.predict_action_chunk(batch, noise=noise, **kwargs)[..., : self.spec.action_dim]
+        self._raw, self._raw_t_obs = raw, obs.t_s
+        return self.post(raw)[0].float().cpu().numpy()

@@ -34,8 +34,11 @@ def plot_rollouts(st_on: dict, st_off: dict, path: Path, title: str) -> Path:
     t = st_on["t_s"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     ax = axes[0]
-    ax.plot(t, np.linalg.norm(st_on["gt_wrench_ee"][:, :3], axis=1), label="true |f| at the hand", lw=1.2)
-    ax.plot(t, estimated_force_n(st_on), label="HSR-Force estimate (live)", lw=1.0, alpha=0.85)
+    f_true, f_est = np.linalg.norm(st_on["gt_wrench_ee"][:, :3], axis=1), estimated_force_n(st_on)
+    ax.plot(t, f_true, label="true |f| at the hand", lw=1.2)
+    ax.plot(t, f_est, label="HSR-Force estimate (live)", lw=1.0, alpha=0.85)
+    top = 1.3 * max(np.nanpercentile(f_est, 98), f_true.max(), 5.0)
+    ax.set_ylim(0, top)  # spikes beyond are clipped here (their size is in demo.json)
     ax.set_ylabel("|f_E| (N)")
     ax.legend(loc="upper left", fontsize=8)
     axes[1].step(t, st_on["stage"], where="post", label="compensation on")
@@ -57,7 +60,7 @@ def plot_rollouts(st_on: dict, st_off: dict, path: Path, title: str) -> Path:
     return path
 
 
-def demo(out: str | Path = "fwbc_out", policy: str = "tiny_estimated", max_seconds: float = 25.0, progress=True):
+def demo(out: str | Path = "fwbc_out", policy: str = "tiny_estimated", max_seconds: float | None = None, progress=True):
     out = Path(out)
     rows = []
     for task, seed in DEMO_SEEDS.items():
@@ -85,6 +88,7 @@ def demo(out: str | Path = "fwbc_out", policy: str = "tiny_estimated", max_secon
             "stages_reached": runs["on"]["stage_names"],
             "max_true_force_n": round(float(f_true.max()), 2),
             "force_mae_n": round(float(np.nanmean(np.abs(estimated_force_n(st_on) - f_true))), 2),
+            "max_estimated_force_n": round(float(np.nanmax(estimated_force_n(st_on))), 1),
             "base_travel_on_m": round(
                 float(np.linalg.norm(st_on["gt_base_pos"][-1, :2] - st_on["gt_base_pos"][0, :2])), 3
             ),

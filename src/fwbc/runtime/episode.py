@@ -138,13 +138,13 @@ def _latency_summary(queries: list[dict]) -> dict:
     }
 
 
-def make_policy(policy: str, seed: int = 0):
+def make_policy(policy: str, seed: int = 0, rtc: bool = False):
     """A policy by shipped name (tiny_none, tiny_estimated, tiny_gt), checkpoint folder, or ws:// URL."""
     if str(policy).startswith(("ws://", "wss://")):
         raise NotImplementedError(
             f"{policy}: a remote policy needs the policy server (issue 16, not built yet); pass a checkpoint"
         )
-    return LocalPolicy(policy, seed=seed)
+    return LocalPolicy(policy, seed=seed, rtc=rtc)
 
 
 def rollout(
@@ -164,6 +164,7 @@ def rollout(
     progress: bool = False,
     subscribers=(),
     profile: bool = False,
+    rtc: bool = False,
 ) -> dict:
     """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
     estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
@@ -171,7 +172,7 @@ def rollout(
     from fwbc.compensation.chain import SHIPPED, CompensationChain
     from fwbc.estimation.hsr_force import HSRForce
 
-    infer = infer or make_policy(policy, seed)
+    infer = infer or make_policy(policy, seed, rtc=rtc)
     spec = infer.spec
     task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config)
     chain = CompensationChain.shipped() if compensation != "off" else None
@@ -216,6 +217,7 @@ def rollout(
         "task": task_name,
         "seed": seed,
         "compensation": compensation,
+        "rtc": bool(getattr(infer, "rtc", False)),
         "stage": res.stage,
         "stage_names": list(task.stage_names[: res.stage]),
         "stage_times_s": [round(t, 3) for t in res.stage_times_s],
