@@ -4,12 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from fwbc.control.wbc import WBC, WBCCommand
 from fwbc.sim.config import SimConfig
 from fwbc.sim.ground_truth import ee_wrench_to_xfrc
-from fwbc.sim.mjcf_objects import payload_xml
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD, SimRobot
-from fwbc.sim.scenarios import place_payload_in_gripper
 
 
 def test_known_wrench_at_ee_is_recovered():
@@ -45,21 +42,19 @@ def test_no_load_reads_zero():
 
 
 @pytest.mark.parametrize("mass_kg", [0.36, 0.72])
-def test_held_payload_reads_its_weight(mass_kg):
-    sim = SimRobot(SimConfig.ideal(), world_xml=payload_xml(mass_kg))
-    wbc = WBC()
-    s = sim.reset(seed=1)
-    place_payload_in_gripper(sim)
-    s = sim._observe()
-    cmd = WBCCommand(arm_q_target=HOME_ARM_Q_RAD, gripper_q_target=0.0)
+def test_held_payload_reads_its_weight(mass_kg, tmp_path):
+    from fwbc.data.stream import read_stream
+    from fwbc.runtime.record import record
+
+    # 6 s payload recording through the runtime: the arm holds still for the first half
+    res = record("payload", 6.0, 1, tmp_path, payload_kg=mass_kg, config=SimConfig.ideal(), progress=False)
+    st = read_stream(res.stream_path)
+    hold = slice(400, 600)  # settled, still static
     fz = []
-    for k in range(600):  # 3 s: settle, then average the last second
-        sim.write(wbc.step(s, cmd))
-        s = sim.step()
-        if k >= 400:
-            gt = sim.ground_truth()
-            r_ee = sim.data.site_xmat[sim.ee_site].reshape(3, 3)
-            fz.append((r_ee @ gt.wrench_ee[:3])[2])
+    for f_b, q in zip(st["gt_wrench_body"][hold, :3], st["gt_base_quat_wxyz"][hold], strict=True):
+        r_wb = np.zeros(9)
+        mujoco.mju_quat2Mat(r_wb, q)
+        fz.append((r_wb.reshape(3, 3) @ f_b)[2])
     weight = mass_kg * 9.81
     assert np.mean(fz) == pytest.approx(-weight, rel=0.02)
-    assert sim.ground_truth().contact
+    assert st["gt_contact"][hold].all()
