@@ -54,15 +54,20 @@ class ShaperOutput:
 
 
 def inputs_valid(cfg: ShaperConfig, wrench_body: np.ndarray, tilt_rad: np.ndarray, rate_rps: np.ndarray) -> bool:
-    w = np.asarray(wrench_body, dtype=np.float64)
-    t, g = np.asarray(tilt_rad, dtype=np.float64), np.asarray(rate_rps, dtype=np.float64)
-    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(t)) and np.all(np.isfinite(g))):
+    # plain floats: this runs every 200 Hz tick and NumPy's per-call overhead dominates 3-vectors
+    try:
+        w = [float(x) for x in np.asarray(wrench_body, dtype=np.float64).reshape(6)]
+        t = [float(x) for x in np.asarray(tilt_rad, dtype=np.float64).reshape(-1)]
+        g = [float(x) for x in np.asarray(rate_rps, dtype=np.float64).reshape(-1)]
+    except ValueError:  # wrong size
         return False
+    if not math.isfinite(sum(x * x for x in w) + sum(x * x for x in t) + sum(x * x for x in g)):
+        return False  # NaN and ±inf propagate into the sum; finite values too large to square fail too
     return bool(
-        np.linalg.norm(w[:3]) <= cfg.max_body_force_n
-        and np.linalg.norm(w[3:]) <= cfg.max_body_moment_nm
-        and np.all(np.abs(t) <= cfg.max_tilt_rad)
-        and np.all(np.abs(g) <= cfg.max_rate_rps)
+        math.hypot(w[0], w[1], w[2]) <= cfg.max_body_force_n
+        and math.hypot(w[3], w[4], w[5]) <= cfg.max_body_moment_nm
+        and all(abs(x) <= cfg.max_tilt_rad for x in t)
+        and all(abs(x) <= cfg.max_rate_rps for x in g)
     )
 
 
@@ -91,8 +96,8 @@ class Shaper:
             st.t_last = t
         u = np.asarray(u_nom, dtype=np.float64).reshape(-1)
         reason = ""
-        if u.shape == (3,) and np.all(np.isfinite(u)):
-            st.u_nom_last = np.clip(u, -self._lim, self._lim)
+        if u.shape == (3,) and all(map(math.isfinite, u.tolist())):
+            st.u_nom_last = np.minimum(np.maximum(u, -self._lim), self._lim)
         else:
             reason = "u_nom invalid: holding the last finite one"
         u = st.u_nom_last
@@ -102,21 +107,21 @@ class Shaper:
             gated, reason = True, reason or "force estimate stale"
         elif not inputs_ok:
             gated, reason = True, reason or "IMU or load invalid"
-        elif r_in.shape != (3,) or not np.all(np.isfinite(r_in)):
+        elif r_in.shape != (3,) or not all(map(math.isfinite, r_in.tolist())):
             gated, reason = True, reason or "residual invalid"
         if gated:
             target = np.zeros(3)
             st.r_lpf = np.zeros(3)  # restart the filter from zero when the gate reopens
         else:
-            r = np.clip(r_in, -self._r_max, self._r_max)
+            r = np.minimum(np.maximum(r_in, -self._r_max), self._r_max)
             r = np.sign(r) * np.maximum(np.abs(r) - self._db, 0.0)
             a = dt / (cfg.lpf_tau_s + dt)
             st.r_lpf = st.r_lpf + a * (r - st.r_lpf)
             target = st.r_lpf
-        target = np.clip(target, np.maximum(-self._lim - u, -self._r_max), np.minimum(self._lim - u, self._r_max))
-        step = np.clip(target - st.r, -self._slew * dt, self._slew * dt)
-        st.r = np.clip(st.r + step, -self._r_max, self._r_max)
-        u_exec = np.clip(u + st.r, -self._lim, self._lim)
+        target = np.minimum(np.maximum(target, np.maximum(-self._lim - u, -self._r_max)), np.minimum(self._lim - u, self._r_max))
+        step = np.minimum(np.maximum(target - st.r, -self._slew * dt), self._slew * dt)
+        st.r = np.minimum(np.maximum(st.r + step, -self._r_max), self._r_max)
+        u_exec = np.minimum(np.maximum(u + st.r, -self._lim), self._lim)
         return ShaperOutput(u_exec, st.r.copy(), gated, reason)
 
 

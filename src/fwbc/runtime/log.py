@@ -107,10 +107,9 @@ class EpisodeLog:
             return
         o = d.obs
         f = self.frames
-        stroke = d.command.cmd.gripper_q_target
         rec = {
             "state": o.state,
-            "action": executed_action(d.jc, stroke, d.command.base_cmd_nom, loop.wbc),
+            "action": executed_action(d.jc, d.command.cmd.gripper_q_target, d.command.base_cmd_nom, loop.wbc),
             "tick": d.k,
             "t_s": o.t_s,
             "stage": d.stage,
@@ -130,14 +129,10 @@ class EpisodeLog:
         arrays = {k: np.asarray(v) for k, v in self.frames.items() if len(v)}
         queries = getattr(loop.actor, "queries", None)
         if queries:
-            chunks = {c.chunk_id: c for c in _all_chunks(loop.actor)}
+            chunks = {c.chunk_id: c for c in loop.actor.exec.history}
             arrays["chunk_t_obs_s"] = np.array([q["t_obs_s"] for q in queries])
             arrays["chunk_t_ready_s"] = np.array([q["t_ready_s"] for q in queries])
             arrays["chunk_latency_s"] = np.array([q["latency_s"] for q in queries])
             arrays["chunk_actions"] = np.stack([chunks[q["chunk_id"]].actions for q in queries]).astype(np.float32)
         self.frames_path.parent.mkdir(parents=True, exist_ok=True)
         _atomic_savez(self.frames_path, task_text=np.array(loop.task_text), **arrays)
-
-
-def _all_chunks(actor):
-    return actor.exec.history

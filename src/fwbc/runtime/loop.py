@@ -146,7 +146,8 @@ class ControlLoop:
         self.fell = False
         self.events: list[tuple[float, str]] = []
         self._wall0 = time.perf_counter()
-        self.timing = {k: [] for k in ("estimate", "render", "actor", "compensation", "wbc", "task", "log", "physics")}
+        parts = ("estimate", "ground_truth", "render", "actor", "compensation", "wbc", "task", "log", "physics")
+        self.timing = {k: [] for k in parts}
         for sub in self.subscribers:
             sub.on_episode_start(self)
 
@@ -222,6 +223,7 @@ class ControlLoop:
             self._history(self.est_buf, self.est_desc, s.t_s, est.tau_ext_nm, fresh)
             if est.error:
                 event = est.error
+        t_est = clock()
         gt = self.world.ground_truth() if self.world is not None else None
         if gt is not None:
             self._history(self.gt_buf, self.gt_desc, s.t_s, gt.tau_ext_nm, fresh)
@@ -236,7 +238,8 @@ class ControlLoop:
             self.n_frames += 1
         self._pending = (est, gt, obs, event)
         if self.profile:
-            self.timing["estimate"].append(t1 - t0)  # estimator, descriptors, buffers, ground truth
+            self.timing["estimate"].append(t_est - t0)  # estimator, descriptor, buffer
+            self.timing["ground_truth"].append(t1 - t_est)  # sim only: true load, its descriptor and buffer
             self.timing["render"].append(clock() - t1)  # the observation (cameras) on frame ticks
         return obs
 
