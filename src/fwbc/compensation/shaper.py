@@ -118,7 +118,8 @@ class Shaper:
             a = dt / (cfg.lpf_tau_s + dt)
             st.r_lpf = st.r_lpf + a * (r - st.r_lpf)
             target = st.r_lpf
-        target = np.minimum(np.maximum(target, np.maximum(-self._lim - u, -self._r_max)), np.minimum(self._lim - u, self._r_max))
+        lo, hi = np.maximum(-self._lim - u, -self._r_max), np.minimum(self._lim - u, self._r_max)
+        target = np.minimum(np.maximum(target, lo), hi)
         step = np.minimum(np.maximum(target - st.r, -self._slew * dt), self._slew * dt)
         st.r = np.minimum(np.maximum(st.r + step, -self._r_max), self._r_max)
         u_exec = np.minimum(np.maximum(u + st.r, -self._lim), self._lim)
