@@ -1,4 +1,4 @@
-"""A loop subscriber that films an episode: one camera at 15 Hz, the estimated and the true contact
+"""A loop subscriber that films an episode: one camera (by default one that follows the robot) at 15 Hz, the estimated and the true contact
 force at the hand and the stage overlaid, written as H.264 mp4 with PyAV (LeRobot's own video stack)."""
 
 from __future__ import annotations
@@ -11,7 +11,10 @@ from fwbc.interaction import WrenchProjector
 
 
 class VideoLog:
-    def __init__(self, path: str | Path, camera: str = "third", image_px: int = 256, f_max_n: float = 40.0):
+    """`camera`: a camera of the model ("third", "base", "hand"), or "track" — a camera that follows
+    the robot's base from behind and above (the fixed third-person camera does not see every scene)."""
+
+    def __init__(self, path: str | Path, camera: str = "track", image_px: int = 320, f_max_n: float = 40.0):
         self.path, self.camera, self.px, self.f_max_n = Path(path), camera, int(image_px), f_max_n
 
     def on_episode_start(self, loop) -> None:
@@ -19,6 +22,12 @@ class VideoLog:
 
         self.loop = loop
         self.renderer = mujoco.Renderer(loop.world.model, self.px, self.px)
+        self.cam = self.camera
+        if self.camera == "track":
+            self.cam = mujoco.MjvCamera()
+            self.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+            self.cam.trackbodyid = loop.world.model.body("base").id
+            self.cam.distance, self.cam.elevation, self.cam.azimuth = 3.5, -25.0, 30.0
         self.proj = WrenchProjector()
         self.frames: list[np.ndarray] = []
         self.names = getattr(loop.task, "stage_names", ())
@@ -26,7 +35,7 @@ class VideoLog:
     def on_tick(self, d) -> None:
         if not self.loop.frame_due:
             return
-        self.renderer.update_scene(self.loop.world.data, camera=self.camera)
+        self.renderer.update_scene(self.loop.world.data, camera=self.cam)
         img = self.renderer.render().copy()
         f_true = float(np.linalg.norm(d.gt.wrench_ee[:3])) if d.gt is not None else float("nan")
         f_est = float("nan")
