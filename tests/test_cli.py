@@ -61,3 +61,4 @@ def test_rollout_prints_one_json_line_and_logs_a_replayable_episode(tmp_path, ca
     est = est.reshape(-1, 6)
     np.testing.assert_allclose(st["tau_ext_hat"], est, atol=1e-9, rtol=0)
     assert main(["rollout", "--policy", "no_such_policy", "--task", "door", "--seed", "1", "--out", str(tmp_path)]) == 2
+    assert main(["rollout", "--policy", "ws://localhost:8000", "--task", "door", "--seed", "1", "--out", "x"]) == 2

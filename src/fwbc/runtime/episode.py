@@ -141,7 +141,7 @@ def _latency_summary(queries: list[dict]) -> dict:
 def make_policy(policy: str, seed: int = 0, rtc: bool = False):
     """A policy by shipped name (tiny_none, tiny_estimated, tiny_gt), checkpoint folder, or ws:// URL."""
     if str(policy).startswith(("ws://", "wss://")):
-        raise NotImplementedError(
+        raise ValueError(
             f"{policy}: a remote policy needs the policy server (issue 16, not built yet); pass a checkpoint"
         )
     return LocalPolicy(policy, seed=seed, rtc=rtc)
