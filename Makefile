@@ -12,6 +12,8 @@ $(STAMP): pyproject.toml requirements.lock plugins/lerobot_policy_pi05_force/pyp
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -r requirements.lock
 	$(BIN)/pip install --quiet --no-deps -e . -e plugins/lerobot_policy_pi05_force
+	# openpi's websocket client: its wheel pins numpy<2, its code runs on LeRobot's numpy 2 (docs/serving.md)
+	$(BIN)/pip install --quiet --no-deps openpi-client==0.1.2
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -87,9 +87,36 @@ def _rollout(args: argparse.Namespace) -> int:
         variant=args.variant,
         progress=not args.quiet,
         rtc=args.rtc,
+        api_key=_read_api_key(args.api_key_file),
     )
     keys = ("task", "seed", "stage", "stage_times_s", "fell", "sim_s", "wall_s", "query", "compensation", "policy")
     print(json.dumps({k: res[k] for k in keys}))
+    return 0
+
+
+def _read_api_key(path: str | None) -> str | None:
+    if not path:
+        return None
+    key = Path(path).read_text().strip()
+    if not key:
+        raise ValueError(f"{path}: the API key file is empty")
+    return key
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import logging
+
+    from fwbc.runtime.actors import LocalPolicy
+    from fwbc.runtime.serve import PolicyServer, ServeConfig
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    cfg = ServeConfig(host=args.host, port=args.port, api_key=_read_api_key(args.api_key_file))
+    server = PolicyServer(LocalPolicy(args.policy, seed=args.seed), cfg)
+    print(f"serving {args.policy} on ws://{args.host}:{args.port} (GET /healthz; Ctrl-C stops)", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        server.stop()
     return 0
 
 
@@ -322,7 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=_collect)
 
     ro = sub.add_parser("rollout", help="one closed-loop episode of a policy on a task; prints one JSON line")
-    ro.add_argument("--policy", required=True, help="shipped name (tiny_none, tiny_estimated, tiny_gt) or checkpoint")
+    ro.add_argument("--policy", required=True, help="shipped name (tiny_none, …), checkpoint folder, or ws://HOST:PORT")
     ro.add_argument("--task", required=True, choices=["door", "door_no_closer", "wipe", "pick_place"])
     ro.add_argument("--seed", type=int, required=True)
     ro.add_argument("--out", required=True)
@@ -332,8 +359,17 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--n-action-steps", type=int, default=None, help="actions executed per chunk (default: config)")
     ro.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood")
     ro.add_argument("--rtc", action="store_true", help="real-time chunking (LeRobot's RTC guidance)")
+    ro.add_argument("--api-key-file", default=None, help="API key for a ws:// policy server")
     ro.add_argument("--quiet", action="store_true", help="no progress bar")
     ro.set_defaults(func=_rollout)
+
+    sv = sub.add_parser("serve", help="serve a policy over openpi's websocket protocol (docs/serving.md)")
+    sv.add_argument("--policy", required=True, help="shipped name or checkpoint folder")
+    sv.add_argument("--host", default="127.0.0.1", help="bind address (loopback unless you say otherwise)")
+    sv.add_argument("--port", type=int, default=8000)
+    sv.add_argument("--api-key-file", default=None, help="require `Authorization: Api-Key <key>` (key in this file)")
+    sv.add_argument("--seed", type=int, default=0, help="flow-matching noise seed when a request sends none")
+    sv.set_defaults(func=_serve)
 
     est = sub.add_parser("estimator", help="HSR-Force and baselines").add_subparsers(dest="est_cmd", required=True)
     t = est.add_parser("train", help="train HSR-Force, NEXT, DF-MLP (each seed) and identify GMO-SI")

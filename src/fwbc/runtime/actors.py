@@ -236,8 +236,9 @@ class ExternalActor:
 
 class LocalPolicy:
     """`infer(obs) -> (H, 16)` for a pi05_force checkpoint: the dataset's keys → LeRobot's
-    preprocessor → `predict_action_chunk` (flow-matching noise from a seeded generator, so a
-    rollout is reproducible) → postprocessor (unnormalise).
+    preprocessor → `predict_action_chunk` → postprocessor (unnormalise). The flow-matching noise of
+    query n is drawn from seed `seed · 100003 + n` (or the `noise_seed` a caller passes, as the
+    policy server does), so a rollout is reproducible, locally and over the network.
 
     `rtc=True` turns on Real-Time Chunking with LeRobot's own implementation (`RTCConfig` and the
     policy's RTC processor, which guides the new chunk towards the previous chunk's remaining actions
@@ -247,7 +248,6 @@ class LocalPolicy:
     interpolates to 200 Hz; latency is tracked by the actor (in sim time) rather than `LatencyTracker`."""
 
     def __init__(self, checkpoint, image_px: int | None = None, seed: int = 0, rtc: bool = False):
-        import torch
 
         from fwbc.policy.train import load_policy
 
@@ -255,8 +255,7 @@ class LocalPolicy:
         self.policy.eval()
         self.spec = PolicySpec.from_config(self.policy.config)
         check_compatible(self.spec, image_px)
-        self.seed = seed
-        self._gen = torch.Generator().manual_seed(seed)
+        self.seed, self.n_queries = seed, 0
         self.rtc = bool(rtc)
         if self.rtc:
             from lerobot.policies.rtc.configuration_rtc import RTCConfig
@@ -268,19 +267,21 @@ class LocalPolicy:
         self._raw = None  # the last chunk in the model's space, for RTC
         self._raw_t_obs = 0.0
 
-    def reset(self, seed: int | None = None) -> None:
-        import torch
-
-        self._gen = torch.Generator().manual_seed(self.seed if seed is None else seed)
+    def reset(self) -> None:
         self.policy.reset()
+        self.n_queries = 0
         self._raw = None
 
-    def __call__(self, obs: PolicyObservation, inference_delay: int = 0) -> np.ndarray:
+    def __call__(self, obs: PolicyObservation, inference_delay: int = 0, noise_seed: int | None = None) -> np.ndarray:
         import torch
 
         cfg = self.policy.config
         batch = self.pre(policy_batch(obs, self.spec.cameras, self.spec.force_source))
-        noise = torch.randn(1, cfg.chunk_size, cfg.max_action_dim, generator=self._gen)
+        if noise_seed is None:
+            noise_seed = self.seed * 100_003 + self.n_queries
+        self.n_queries += 1
+        gen = torch.Generator().manual_seed(int(noise_seed))
+        noise = torch.randn(1, cfg.chunk_size, cfg.max_action_dim, generator=gen)
         kwargs = {}
         if self.rtc and self._raw is not None:
             start = int(round((obs.t_s - self._raw_t_obs) * self.spec.fps))

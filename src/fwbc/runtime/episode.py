@@ -138,12 +138,18 @@ def _latency_summary(queries: list[dict]) -> dict:
     }
 
 
-def make_policy(policy: str, seed: int = 0, rtc: bool = False):
-    """A policy by shipped name (tiny_none, tiny_estimated, tiny_gt), checkpoint folder, or ws:// URL."""
+def make_policy(policy: str, seed: int = 0, rtc: bool = False, api_key: str | None = None):
+    """A policy by shipped name (tiny_none, tiny_estimated, tiny_gt), checkpoint folder, or the
+    ws:// URL of a policy server (`fwbc serve`)."""
     if str(policy).startswith(("ws://", "wss://")):
-        raise ValueError(
-            f"{policy}: a remote policy needs the policy server (issue 16, not built yet); pass a checkpoint"
-        )
+        if rtc:
+            raise ValueError("--rtc needs a local policy (the websocket protocol carries no chunk prefix)")
+        from fwbc.runtime.serve import RemotePolicy
+
+        try:
+            return RemotePolicy(str(policy), api_key=api_key, seed=seed)
+        except OSError as e:  # refused, unreachable, handshake rejected
+            raise ValueError(f"{policy}: cannot reach the policy server: {e}") from e
     return LocalPolicy(policy, seed=seed, rtc=rtc)
 
 
@@ -165,6 +171,7 @@ def rollout(
     subscribers=(),
     profile: bool = False,
     rtc: bool = False,
+    api_key: str | None = None,
 ) -> dict:
     """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
     estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
@@ -172,7 +179,7 @@ def rollout(
     from fwbc.compensation.chain import SHIPPED, CompensationChain
     from fwbc.estimation.hsr_force import HSRForce
 
-    infer = infer or make_policy(policy, seed, rtc=rtc)
+    infer = infer or make_policy(policy, seed, rtc=rtc, api_key=api_key)
     spec = infer.spec
     task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config)
     chain = CompensationChain.shipped() if compensation != "off" else None
