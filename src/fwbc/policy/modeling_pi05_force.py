@@ -39,6 +39,10 @@ class CheckpointMismatchError(ValueError):
     """A checkpoint does not match the pi05_force architecture (or could not be read)."""
 
 
+# what a Gymnasium env's `force_history` / `force_history_mask` arrive as through LeRobot's env wrapper
+ENV_FORCE_KEY = "observation.force_history"
+
+
 def is_force_key(key: str) -> bool:
     return key.startswith(FORCE_MODULE_PREFIX) and key[len(FORCE_MODULE_PREFIX) :].startswith(FORCE_MODULE_NAMES)
 
@@ -175,6 +179,8 @@ class PI05ForcePolicy(PI05Policy):
             self.fusion.set_force_context(None)
             return
         vk, mk = keys
+        if vk not in batch and ENV_FORCE_KEY in batch:  # from an env (lerobot-eval): the env chose the source
+            vk, mk = ENV_FORCE_KEY, ENV_FORCE_KEY + "_mask"
         if vk not in batch or mk not in batch:
             raise KeyError(
                 f"pi05_force with force_source={self.config.force_source!r} needs batch keys {vk!r} and {mk!r} "

@@ -13,12 +13,14 @@ normalises them; they pass through to the policy, which checks their shape and v
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import torch
 from lerobot.policies.pi05.processor_pi05 import Pi05PrepareStateTokenizerProcessorStep
 from lerobot.processor import (
     AbsoluteActionsProcessorStep,
+    ProcessorStepRegistry,
     RelativeActionsProcessorStep,
     TokenizerProcessorStep,
     make_default_policy_processor_steps,
@@ -27,6 +29,22 @@ from lerobot.processor import (
 
 from fwbc.policy.configuration_pi05_force import PI05ForceConfig
 from fwbc.policy.tokenizer import resolve_tokenizer
+
+
+@ProcessorStepRegistry.register("fwbc_tokenizer_processor")
+@dataclass
+class FwbcTokenizerProcessorStep(TokenizerProcessorStep):
+    """LeRobot's tokenizer step, resolving `tokenizer_name` through fwbc (the bundled "fwbc:tiny", a
+    local folder or a hub name) and keeping the name in its saved config, so a pipeline saved with
+    `save_pretrained` loads back offline (LeRobot's own step saves no name when given an object)."""
+
+    def __post_init__(self):
+        if self.tokenizer is None and self.tokenizer_name is not None:
+            self.tokenizer = resolve_tokenizer(self.tokenizer_name)
+        super().__post_init__()
+
+    def get_config(self) -> dict[str, Any]:
+        return {**super().get_config(), "tokenizer_name": self.tokenizer_name}
 
 
 def make_pi05_force_pre_post_processors(
@@ -38,8 +56,8 @@ def make_pi05_force_pre_post_processors(
         action_names=getattr(config, "action_feature_names", None),
     )
     steps = make_default_policy_processor_steps(config, dataset_stats)
-    tokenize = TokenizerProcessorStep(
-        tokenizer=resolve_tokenizer(config.tokenizer_name),
+    tokenize = FwbcTokenizerProcessorStep(
+        tokenizer_name=config.tokenizer_name,
         max_length=config.tokenizer_max_length,
         padding_side="right",
         padding="max_length",

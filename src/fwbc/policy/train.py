@@ -99,6 +99,7 @@ def save_checkpoint(out: Path, policy, optimizer, scheduler, step: int, args: Tr
     (tmp / "training_state").mkdir(parents=True)
     policy.save_pretrained(tmp / "pretrained_model")
     save_file(stats_to_tensors(stats), str(tmp / "pretrained_model" / "dataset_stats.safetensors"))
+    save_processors(policy.config, stats, tmp / "pretrained_model")
     save_optimizer_state(optimizer, tmp / "training_state")
     save_scheduler_state(scheduler, tmp / "training_state")
     state = {"step": step, "seed": args.seed, "force": args.force, "preset": args.preset, "data": str(args.data)}
@@ -114,6 +115,16 @@ def save_checkpoint(out: Path, policy, optimizer, scheduler, step: int, args: Tr
     else:
         os.replace(tmp, final)
     return final
+
+
+def save_processors(cfg: PI05ForceConfig, stats: dict, folder: Path) -> None:
+    """LeRobot's processor files beside the weights (policy_{pre,post}processor.json + normaliser state),
+    so LeRobot's own tools (`lerobot-eval --policy.path=…`) load the checkpoint as it was trained."""
+    from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
+
+    pre, post = make_pi05_force_pre_post_processors(cfg, stats)
+    pre.save_pretrained(folder)
+    post.save_pretrained(folder)
 
 
 def load_policy(checkpoint: str | os.PathLike):

@@ -20,7 +20,8 @@ from fwbc.runtime.actors import ExternalActor
 from fwbc.runtime.episode import hold_action, start_task
 from fwbc.runtime.loop import ControlLoop
 from fwbc.runtime.observation import CAMERAS, N_ACTION, N_STATE, Cameras, PolicyObservation
-from fwbc.runtime.tasks import MANIPULATION_TASKS
+from fwbc.runtime.spec import POLICY_HZ
+from fwbc.runtime.tasks import MANIPULATION_TASKS, make_task
 from fwbc.sim.config import SimConfig
 
 
@@ -58,7 +59,10 @@ class TaskEnv(gym.Env):
         )
         self._loop: ControlLoop | None = None
         self._cams: Cameras | None = None
-        self.task_description = ""
+        self._obs: PolicyObservation | None = None
+        probe, _ = make_task(task, 0, 0, variant)
+        self.task_description = probe.text  # LeRobot's eval reads these before the first reset
+        self._max_episode_steps = int(np.ceil((max_seconds or probe.max_seconds) * POLICY_HZ))
 
     # ---- gym API ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -93,6 +97,7 @@ class TaskEnv(gym.Env):
         self._task, self._sim = task, sim
         self.task_description = task.text
         self._max_ticks = int((self.max_seconds or task.max_seconds) * sim.control_hz)
+        self._max_episode_steps = int(np.ceil(self._max_ticks * POLICY_HZ / sim.control_hz))  # LeRobot reads it
         self._obs = self._loop.begin_tick()
         return self._to_gym(self._obs), self._info()
 
