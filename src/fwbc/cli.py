@@ -88,8 +88,21 @@ def _rollout(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         rtc=args.rtc,
         api_key=_read_api_key(args.api_key_file),
+        faults=args.fault,
     )
-    keys = ("task", "seed", "stage", "stage_times_s", "fell", "sim_s", "wall_s", "query", "compensation", "policy")
+    keys = (
+        "task",
+        "seed",
+        "stage",
+        "stage_times_s",
+        "fell",
+        "sim_s",
+        "wall_s",
+        "query",
+        "compensation",
+        "policy",
+        "faults",
+    )
     print(json.dumps({k: res[k] for k in keys}))
     return 0
 
@@ -360,6 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood")
     ro.add_argument("--rtc", action="store_true", help="real-time chunking (LeRobot's RTC guidance)")
     ro.add_argument("--api-key-file", default=None, help="API key for a ws:// policy server")
+    ro.add_argument("--fault", default="", help="inject faults, e.g. torque_dropout,policy_stall_200 (docs/runtime.md)")
     ro.add_argument("--quiet", action="store_true", help="no progress bar")
     ro.set_defaults(func=_rollout)
 

@@ -63,11 +63,19 @@ class CompensationChain:
         return self.step_estimate(s, u_nom, tau, valid, 0.0)
 
     def step_estimate(
-        self, s: ProprioSample, u_nom: np.ndarray, tau_ext_nm: np.ndarray, valid: bool, estimate_age_s: float
+        self,
+        s: ProprioSample,
+        u_nom: np.ndarray,
+        tau_ext_nm: np.ndarray,
+        valid: bool,
+        estimate_age_s: float,
+        t_now_s: float | None = None,
     ) -> ChainOutput:
         """Compensate from an estimate made elsewhere (the runtime runs the estimator once per tick).
         `estimate_age_s`: now minus the time of the sample the estimate was made from; the shaper
-        gates a stale one. An invalid estimate gates the target to zero (reached along the slew limit)."""
+        gates a stale one. An invalid estimate gates the target to zero (reached along the slew limit).
+        `t_now_s`: the loop's clock, which paces the shaper's filter and slew limit (default: the
+        sample's time; late, repeated or reordered samples must not stretch a tick)."""
         tau = np.asarray(tau_ext_nm, dtype=np.float64)
         valid = bool(valid) and tau.shape == (6,) and bool(np.all(np.isfinite(tau)))
         d, d_ok = self.desc.step(tau) if valid else (np.array([math.nan, math.nan]), False)
@@ -79,7 +87,7 @@ class CompensationChain:
             proposal = self.gen(x[0], cues[0])
         else:
             proposal = np.zeros(3)
-        shaped = self.shaper.step(s.t_s, proposal, u_nom, estimate_age_s, ok)
+        shaped = self.shaper.step(s.t_s if t_now_s is None else t_now_s, proposal, u_nom, estimate_age_s, ok)
         return ChainOutput(shaped.u_exec, shaped.residual, proposal, w_body, shaped)
 
 

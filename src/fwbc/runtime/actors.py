@@ -175,10 +175,12 @@ class PolicyActor:
         self.exec = ChunkExecutor(spec.fps, n_action_steps or spec.n_action_steps)
         self.queries: list[dict] = []
         self._last_valid = None
+        self.last_event = ""
 
     def reset(self, hold_action: np.ndarray) -> None:
         self.exec.reset(hold_action)
         self.queries = []
+        self.last_event = ""
         self._last_valid = np.asarray(hold_action, np.float64).copy()
         if hasattr(self.infer, "reset"):
             self.infer.reset()
@@ -186,18 +188,38 @@ class PolicyActor:
     def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
         last_lat = self.queries[-1]["latency_s"] if self.queries else 0.0
         lead = math.ceil(last_lat * self.exec.fps - 1e-9)
+        self.last_event = ""
         if obs is not None and self.exec.needs_query(t_s, lead):
             t0 = time.perf_counter()
-            if getattr(self.infer, "rtc", False):  # RTC freezes the actions executed while it thinks
-                chunk = np.asarray(self.infer(obs, inference_delay=lead), np.float64)
-            else:
-                chunk = np.asarray(self.infer(obs), np.float64)
+            try:
+                if getattr(self.infer, "rtc", False):  # RTC freezes the actions executed while it thinks
+                    chunk = np.asarray(self.infer(obs, inference_delay=lead), np.float64)
+                else:
+                    chunk = np.asarray(self.infer(obs), np.float64)
+            except Exception as e:  # an unreachable server, a crashed policy: keep executing, ask again next frame
+                chunk = None
+                self.last_event = f"policy query failed: {type(e).__name__}: {e}"
             wall = time.perf_counter() - t0
-            lat = wall if self.latency_s is None else float(self.latency_s)
-            c = self.exec.push(chunk, obs.t_s, t_s + lat)
-            self.queries.append(
-                {"chunk_id": c.chunk_id, "t_obs_s": obs.t_s, "t_ready_s": c.t_ready_s, "latency_s": lat, "wall_s": wall}
-            )
+            if chunk is not None:
+                lat = wall if self.latency_s is None else float(self.latency_s)
+                extra = getattr(self.infer, "extra_latency_s", None)
+                if extra is not None and extra(t_s) > 0:
+                    lat += extra(t_s)
+                    self.last_event = f"policy stalled {1e3 * extra(t_s):.0f} ms"
+                try:
+                    c = self.exec.push(chunk, obs.t_s, t_s + lat)
+                except ValueError as e:  # a chunk of the wrong shape is not executed
+                    self.last_event = f"policy chunk refused: {e}"
+                else:
+                    self.queries.append(
+                        {
+                            "chunk_id": c.chunk_id,
+                            "t_obs_s": obs.t_s,
+                            "t_ready_s": c.t_ready_s,
+                            "latency_s": lat,
+                            "wall_s": wall,
+                        }
+                    )
         a, source = self.exec.action_at(t_s)
         if not np.all(np.isfinite(a)):  # a broken chunk: keep executing the last good action
             a, source = self._last_valid.copy(), "hold: non-finite action"

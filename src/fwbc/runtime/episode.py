@@ -13,6 +13,7 @@ import numpy as np
 from fwbc.control.wbc import WBC
 from fwbc.data.collect import EpisodeSummary
 from fwbc.runtime.actors import LocalPolicy, OperatorActor, PolicyActor
+from fwbc.runtime.faults import FaultyEstimator, FaultyPolicy, FaultyRobot, plan_faults
 from fwbc.runtime.log import EpisodeLog
 from fwbc.runtime.loop import ControlLoop, LoopResult
 from fwbc.runtime.observation import CAMERAS, Cameras
@@ -172,6 +173,7 @@ def rollout(
     profile: bool = False,
     rtc: bool = False,
     api_key: str | None = None,
+    faults: str = "",
 ) -> dict:
     """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
     estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
@@ -184,6 +186,14 @@ def rollout(
     task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config)
     chain = CompensationChain.shipped() if compensation != "off" else None
     est = chain.est if chain is not None else HSRForce.load(SHIPPED / "hsr_force")
+    seconds = task.max_seconds if max_seconds is None else max_seconds
+    robot = sim
+    fault_plan = plan_faults(faults, seed, seconds) if faults else []
+    if fault_plan:  # sensors, estimator and policy through their faults; the sim itself is untouched
+        robot = FaultyRobot(sim, fault_plan)
+        s = robot.first(s)
+        est = FaultyEstimator(est, fault_plan)
+        infer = FaultyPolicy(infer, fault_plan)
     out = Path(out_dir)
     stem = f"ep_{episode:06d}"
     log = EpisodeLog(out / "stream" / f"{stem}.parquet", out / "frames" / f"{stem}.npz", episode)
@@ -198,7 +208,7 @@ def rollout(
     )
     actor.reset(hold_action(s, wbc, sim.cfg.figures.arm.finger_stroke_m))
     loop = ControlLoop(
-        sim,
+        robot,
         wbc,
         actor,
         world=sim,
@@ -213,7 +223,6 @@ def rollout(
         profile=profile,
     )
     loop.reset(s)
-    seconds = task.max_seconds if max_seconds is None else max_seconds
     try:
         res: LoopResult = loop.run(int(math.ceil(seconds * sim.control_hz)), progress=progress, desc=task_name)
     finally:
@@ -234,6 +243,7 @@ def rollout(
         "wall_s": round(res.wall_s, 2),
         "query": _latency_summary(actor.queries),
         "events": len(res.events),
+        "faults": [vars(f) for f in fault_plan],
         "metrics": _metrics(task),
         "stream": str(log.stream_path),
         "frames": str(log.frames_path),

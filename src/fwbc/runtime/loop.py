@@ -104,6 +104,7 @@ class ControlLoop:
         stop_at_success: bool = False,
         policy_hz: int = POLICY_HZ,
         profile: bool = False,
+        imu_frozen_ticks: int = 3,
     ):
         if compensation not in COMPENSATION_MODES:
             raise ValueError(f"compensation must be one of {COMPENSATION_MODES}, got {compensation!r}")
@@ -122,6 +123,8 @@ class ControlLoop:
         self.figures = wbc.fig
         # per-tick wall time of each part (s), when profiling (benchmarks/runtime_speed.py)
         self.profile = profile
+        # a real IMU's noise never repeats a reading exactly: this many identical ones in a row = frozen
+        self.imu_frozen_ticks = imu_frozen_ticks
         self.timing: dict[str, list[float]] = {}
 
     # ---- episode -----------------------------------------------------------------------------
@@ -143,6 +146,7 @@ class ControlLoop:
         self.prev_exec = np.zeros(3)
         self.last_sample_t = -math.inf
         self.last_estimate: Estimate | None = None
+        self._imu_prev, self._imu_same = None, 0
         self.fell = False
         self.events: list[tuple[float, str]] = []
         self._wall0 = time.perf_counter()
@@ -162,9 +166,19 @@ class ControlLoop:
         return 0.0 if abs(age) < 1e-6 else age
 
     # ---- pieces of a tick ----------------------------------------------------------------------
-    def _estimate(self, s: ProprioSample, fresh: bool, t_now: float) -> Estimate | None:
+    def _imu_frozen(self, s: ProprioSample) -> bool:
+        imu = (s.imu_quat_wxyz.tobytes(), s.imu_gyro.tobytes(), s.imu_acc.tobytes())
+        self._imu_same = self._imu_same + 1 if imu == self._imu_prev else 0
+        self._imu_prev = imu
+        return self._imu_same >= self.imu_frozen_ticks
+
+    def _estimate(self, s: ProprioSample, fresh: bool, t_now: float, imu_frozen: bool = False) -> Estimate | None:
         if self.est is None:
             return None
+        if fresh and imu_frozen:  # the estimator's inputs are not trustworthy: invalid, state untouched
+            e = Estimate(np.full(6, np.nan), math.nan, False, s.t_s, self.age_s(t_now, s.t_s), "IMU frozen")
+            self.last_estimate = e
+            return e
         if not fresh:  # a repeated sample: no new estimate, the last one ages
             e = self.last_estimate
             if e is None:
@@ -214,11 +228,13 @@ class ControlLoop:
         t0 = clock()
         event = ""
         fresh = s.t_s > self.last_sample_t
+        imu_frozen = False
         if fresh:
             self.last_sample_t = s.t_s
+            imu_frozen = self._imu_frozen(s)
         else:
-            event = "repeated sample"
-        est = self._estimate(s, fresh, t_now)
+            event = "repeated sample" if s.t_s == self.last_sample_t else "out-of-order sample"
+        est = self._estimate(s, fresh, t_now, imu_frozen)
         if est is not None:
             self._history(self.est_buf, self.est_desc, s.t_s, est.tau_ext_nm, fresh)
             if est.error:
@@ -256,11 +272,11 @@ class ControlLoop:
         if self.compensation != "off":
             u_nom = np.asarray(cmd.base_vel_cmd, np.float64).copy()
             if self.compensation == "gt":
-                comp = self.chain.step_estimate(s, u_nom, gt.tau_ext_nm, True, self.age_s(t_now, s.t_s))
+                comp = self.chain.step_estimate(s, u_nom, gt.tau_ext_nm, True, self.age_s(t_now, s.t_s), t_now)
             elif est is None:
-                comp = self.chain.step_estimate(s, u_nom, np.full(6, np.nan), False, math.inf)
+                comp = self.chain.step_estimate(s, u_nom, np.full(6, np.nan), False, math.inf, t_now)
             else:
-                comp = self.chain.step_estimate(s, u_nom, est.tau_ext_nm, est.valid, est.age_s)
+                comp = self.chain.step_estimate(s, u_nom, est.tau_ext_nm, est.valid, est.age_s, t_now)
             cmd.base_vel_cmd = comp.u_exec
         t2 = clock()
         jc = self.wbc.step(s, cmd)
@@ -273,6 +289,9 @@ class ControlLoop:
             before = self.tracker.completed
             self.tracker.update(conditions)
             self.stage_times += [t_now] * (self.tracker.completed - before)
+        event = "; ".join(
+            e for e in (getattr(self.robot, "last_event", ""), event, getattr(self.actor, "last_event", "")) if e
+        )
         if event:
             self.events.append((t_now, event))
         t4 = clock()
