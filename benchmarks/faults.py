@@ -78,7 +78,8 @@ def main() -> None:
                     f.write(json.dumps(r) + "\n")
                 print(json.dumps(r), flush=True)
     rows = [
-        "| fault | upright | max Δu per tick (vx, vy, ωz) | max Δr / slew | max abs(r) | stage vs no fault | log complete |",
+        "| fault | upright | max Δu per tick (vx, vy, ωz) | max Δr / slew | max abs(r) | stage vs no fault "
+        "| log complete |",
         "|---|---|---|---|---|---|---|",
     ]
     for fault in ["none", *a.faults.split(",")]:
