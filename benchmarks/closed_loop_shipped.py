@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from fwbc.eval.trials import TrialLog
 from fwbc.runtime.episode import rollout
 
 VARIANTS = {"tiny_none": "off", "tiny_estimated": "on", "tiny_gt": "gt"}
@@ -34,14 +35,8 @@ def main() -> None:
     a = ap.parse_args()
     torch.set_num_threads(1)
     out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    log = out / "trials.jsonl"
-    done = {}
-    if log.exists():
-        for line in log.read_text().splitlines():
-            if line.strip():
-                r = json.loads(line)
-                done[(r["policy"], r["task"], r["seed"])] = r
+    log = TrialLog(out / "trials.jsonl", key=lambda r: (r["policy"], r["task"], r["seed"]))
+    done = log.done
     for task in a.tasks.split(","):
         for i in range(a.seeds):
             for pol in a.policies.split(","):
@@ -64,9 +59,7 @@ def main() -> None:
                         "wall_s",
                     )
                 }
-                with log.open("a") as f:
-                    f.write(json.dumps(r) + "\n")
-                done[key] = r
+                log.append(r)
                 print(json.dumps(r), flush=True)
     lines = [
         "| policy | compensation | " + " | ".join(a.tasks.split(",")) + " |",

@@ -16,6 +16,7 @@ import torch
 
 from fwbc.compensation.shaper import NOMINAL_DT_S, ShaperConfig
 from fwbc.data.stream import read_stream
+from fwbc.eval.trials import TrialLog
 from fwbc.runtime.actors import LocalPolicy
 from fwbc.runtime.episode import rollout
 from fwbc.runtime.faults import FAULTS
@@ -58,13 +59,8 @@ def main() -> None:
     a = ap.parse_args()
     torch.set_num_threads(1)
     out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    log = out / "trials.jsonl"
-    done = {}
-    if log.exists():
-        for line in log.read_text().splitlines():
-            r = json.loads(line)
-            done[(r["task"], r["seed"], r["fault"])] = r
+    log = TrialLog(out / "trials.jsonl", key=lambda r: (r["task"], r["seed"], r["fault"]))
+    done = log.done
     policy = LocalPolicy("tiny_estimated")
     for task in a.tasks.split(","):
         for i in range(a.seeds):
@@ -73,9 +69,7 @@ def main() -> None:
                 if key in done:
                     continue
                 r = trial(policy, task, SEED0 + i, fault, a.seconds)
-                done[key] = r
-                with log.open("a") as f:
-                    f.write(json.dumps(r) + "\n")
+                log.append(r)
                 print(json.dumps(r), flush=True)
     rows = [
         "| fault | upright | max Δu per tick (vx, vy, ωz) | max Δr / slew | max abs(r) | stage vs no fault "
