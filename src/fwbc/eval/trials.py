@@ -21,7 +21,8 @@ class TrialLog:
             try:
                 row = json.loads(line)
             except json.JSONDecodeError:
-                if n == len(lines):  # the line a kill cut short: that trial runs again
+                if n == len(lines):  # the line a kill cut short: dropped, that trial runs again
+                    self.path.write_text("".join(x + "\n" for x in lines[:-1]))
                     continue
                 raise ValueError(f"{self.path}: line {n} is not valid JSON") from None
             self.done[self.key(row)] = row
