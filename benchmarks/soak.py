@@ -28,7 +28,8 @@ def main() -> None:
     a = ap.parse_args()
     chain = CompensationChain.shipped()
     target = int(a.minutes * 60 * 200)
-    ticks, episode, tick_s, rss = 0, 0, [], []
+    ticks, episode, rss = 0, 0, []
+    tick_s = np.zeros(target)  # preallocated: the harness itself must not grow
     next_sample = 0
     while ticks < target:
         task, op_cls, sim, wbc, s = start_task("door", 70_000 + episode, episode)
@@ -47,13 +48,13 @@ def main() -> None:
         while going and loop.k < task.max_seconds * 200 and ticks < target:
             t0 = time.perf_counter()
             going = loop.tick()
-            tick_s.append(time.perf_counter() - t0)
+            tick_s[ticks] = time.perf_counter() - t0
             ticks += 1
             if ticks >= next_sample:
                 rss.append(rss_mib())
                 next_sample += 60 * 200
         episode += 1
-    t = np.array(tick_s) * 1e6
+    t = tick_s[:ticks] * 1e6
     print(f"{ticks} ticks ({ticks / 200 / 60:.1f} simulated min, {episode} door episodes), no exception")
     print(
         f"loop time per tick: p50 {np.percentile(t, 50):.0f} µs, p99 {np.percentile(t, 99):.0f} µs, "
