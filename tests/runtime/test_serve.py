@@ -9,7 +9,7 @@ import urllib.request
 import msgpack
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from openpi_client import msgpack_numpy
 from websockets.exceptions import ConnectionClosed, InvalidStatus
@@ -113,6 +113,8 @@ KEYS = ["observation/state", "observation/images/hand", "observation/force_histo
     data=st.one_of(st.integers(-5, 5), st.text(max_size=5), st.lists(st.floats(), max_size=3), st.none()),
 )
 def test_malformed_requests_are_refused_and_the_server_goes_on(server, kind, key, data):
+    # another non-empty string is a valid prompt, not a malformed request
+    assume(not (kind == "type" and key == "prompt" and isinstance(data, str) and data))
     req = good_request(server.spec)
     if kind == "nan" and key == "observation/force_mask":
         kind = "drop"  # a bool mask has no NaN
