@@ -1,6 +1,6 @@
 """A loop subscriber that films an episode: one camera (by default one that follows the robot) at
-15 Hz, the estimated and the true contact
-force at the hand and the stage overlaid, written as H.264 mp4 with PyAV (LeRobot's own video stack)."""
+15 Hz, with the estimated and the true contact force at the hand and the stage overlaid, written as
+H.264 mp4 with PyAV (LeRobot's own video stack)."""
 
 from __future__ import annotations
 
