@@ -26,8 +26,11 @@ def test_interpolates_between_actions_and_holds_past_the_end():
     for t in (0.0, 0.05, 0.2, 0.5):
         a, _ = ex.action_at(t)
         assert a[0] == pytest.approx(t * 15)  # u = (t - t_obs)·fps, linear between actions
-    a, src = ex.action_at(5.0)
-    assert a[0] == 14.0 and "used up" in src  # the last action is held, not extrapolated
+    a, src = ex.action_at(14 / 15 + 0.15)
+    assert a[0] == 14.0 and "used up" in src  # the last action is held, not extrapolated …
+    assert a[7] == pytest.approx(14.0 * 0.5)  # … except the base command, which ramps to zero over 0.3 s
+    a, _ = ex.action_at(5.0)
+    assert a[0] == 14.0 and np.all(a[7:10] == 0.0)
 
 
 def test_latency_skips_actions_whose_time_passed():

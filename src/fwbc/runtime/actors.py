@@ -23,6 +23,8 @@ from fwbc.robot.interface import ProprioSample
 from fwbc.runtime.observation import N_ACTION, PolicyObservation, policy_batch
 from fwbc.runtime.spec import POLICY_HZ, PolicySpec, check_compatible
 
+BASE_DIMS = slice(7, 10)  # the nominal base command (vx, vy, ωz) in the 16-D action
+
 
 @dataclass
 class TickCommand:
@@ -83,12 +85,13 @@ class ChunkExecutor:
     at u = (t − t_obs)·fps, linearly interpolated between neighbouring actions (200/15 is not a whole
     number, so LeRobot's `ActionInterpolator` does not apply). A chunk takes over when it arrives
     (`t_ready`); actions whose time passed during inference are skipped (a slow policy acts late, as on
-    a robot). Past the chunk's last action the last action is held — never extrapolated; before the
-    first chunk the hold action (the pose at reset, base still) is executed.
+    a robot). Past the chunk's last action its arm and gripper targets are held — never extrapolated —
+    and its base command ramps linearly to zero over `base_stop_s` (a stalled policy must not keep
+    the base driving blind); before the first chunk the hold action (the pose at reset, base still).
     """
 
-    def __init__(self, fps: float = POLICY_HZ, n_action_steps: int = 8):
-        self.fps, self.n_action_steps = float(fps), int(n_action_steps)
+    def __init__(self, fps: float = POLICY_HZ, n_action_steps: int = 8, base_stop_s: float = 0.3):
+        self.fps, self.n_action_steps, self.base_stop_s = float(fps), int(n_action_steps), float(base_stop_s)
         self.reset(np.zeros(N_ACTION))
 
     def reset(self, hold_action: np.ndarray) -> None:
@@ -130,8 +133,11 @@ class ChunkExecutor:
         c = self.active
         u = max((t_s - c.t_obs_s) * self.fps, 0.0)
         last = len(c.actions) - 1
-        if u >= last:
-            return c.actions[last].copy(), f"hold: chunk {c.chunk_id} used up"
+        if u >= last:  # hold the arm and gripper; bring the base to a stop rather than drive on blind
+            a = c.actions[last].copy()
+            held_s = (u - last) / self.fps
+            a[BASE_DIMS] *= max(0.0, 1.0 - held_s / self.base_stop_s)
+            return a, f"hold: chunk {c.chunk_id} used up"
         i = int(u)
         w = u - i
         return (1 - w) * c.actions[i] + w * c.actions[i + 1], f"chunk {c.chunk_id} @ {u:.2f}"
