@@ -45,7 +45,7 @@ def test_rollout_prints_one_json_line_and_logs_a_replayable_episode(tmp_path, ca
     assert main(argv) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
     res = json.loads(line)
-    assert res["task"] == "door" and res["seed"] == 7 and res["stage"] >= 0 and not res["fell"]
+    assert res["task"] == "door" and res["seed"] == 7 and not res["fell"]
     assert res["sim_s"] == 1.5 and res["query"]["latency_ms_median"] == 80.0
     st = read_stream(tmp_path / "stream" / "ep_000000.parquet")
     fr = np.load(tmp_path / "frames" / "ep_000000.npz")

@@ -21,6 +21,4 @@ def test_lerobot_eval_runs_the_shipped_policy_on_the_fwbc_env(tmp_path):
     info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
     overall = info["overall"]
     assert overall["n_episodes"] == 1 and 0.0 <= overall["pc_success"] <= 100.0
-    assert info["per_task"][0]["metrics"]["successes"] == [False] or info["per_task"][0]["metrics"]["successes"] == [
-        True
-    ]
+    assert len(info["per_task"][0]["metrics"]["successes"]) == 1

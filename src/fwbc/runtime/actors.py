@@ -208,10 +208,10 @@ class PolicyActor:
             wall = time.perf_counter() - t0
             if chunk is not None:
                 lat = wall if self.latency_s is None else float(self.latency_s)
-                extra = getattr(self.infer, "extra_latency_s", None)
-                if extra is not None and extra(t_s) > 0:
-                    lat += extra(t_s)
-                    self.last_event = f"policy stalled {1e3 * extra(t_s):.0f} ms"
+                stall_s = self.infer.extra_latency_s(t_s) if hasattr(self.infer, "extra_latency_s") else 0.0
+                if stall_s > 0:
+                    lat += stall_s
+                    self.last_event = f"policy stalled {1e3 * stall_s:.0f} ms"
                 try:
                     c = self.exec.push(chunk, obs.t_s, t_s + lat)
                 except ValueError as e:  # a chunk of the wrong shape is not executed

@@ -97,7 +97,6 @@ class TaskEnv(gym.Env):
         self._task, self._sim = task, sim
         self.task_description = task.text
         self._max_ticks = int((self.max_seconds or task.max_seconds) * sim.control_hz)
-        self._max_episode_steps = int(np.ceil(self._max_ticks * POLICY_HZ / sim.control_hz))  # LeRobot reads it
         self._obs = self._loop.begin_tick()
         return self._to_gym(self._obs), self._info()
 

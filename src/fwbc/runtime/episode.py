@@ -257,17 +257,7 @@ def rollout(
 
 def hold_action(s, wbc: WBC, stroke_m: float) -> np.ndarray:
     """The action that holds the robot where it is: arm at its measured pose, gripper as it is, base still."""
-    from fwbc.robot.interface import JointCommand
     from fwbc.runtime.observation import executed_action
 
-    jc = JointCommand(
-        arm_q_des=np.asarray(s.arm_q, float),
-        arm_dq_des=np.zeros(6),
-        arm_tau_ff=np.zeros(6),
-        leg_q_des=np.zeros(12),
-        leg_tau_ff=np.zeros(12),
-        steer_q_des=np.zeros(4),
-        wheel_dq_des=np.zeros(4),
-        gripper_q_des=float(s.gripper_q),
-    )
-    return executed_action(jc, float(np.clip(s.gripper_q, 0, stroke_m)), np.zeros(3), wbc).astype(np.float64)
+    grip = float(np.clip(s.gripper_q, 0, stroke_m))
+    return executed_action(np.asarray(s.arm_q, float), grip, np.zeros(3), wbc).astype(np.float64)

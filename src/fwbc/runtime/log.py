@@ -109,7 +109,7 @@ class EpisodeLog:
         f = self.frames
         rec = {
             "state": o.state,
-            "action": executed_action(d.jc, d.command.cmd.gripper_q_target, d.command.base_cmd_nom, loop.wbc),
+            "action": executed_action(d.jc.arm_q_des, d.command.cmd.gripper_q_target, d.command.base_cmd_nom, loop.wbc),
             "tick": d.k,
             "t_s": o.t_s,
             "stage": d.stage,

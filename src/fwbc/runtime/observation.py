@@ -16,11 +16,10 @@ import numpy as np
 import pinocchio as pin
 
 from fwbc.control.wbc import WBC, roll_pitch_from_quat_wxyz
-from fwbc.data.collect import ACTION_NAMES, STATE_NAMES, body_height_m
+from fwbc.data.collect import ACTION_NAMES, CAMERAS, STATE_NAMES, body_height_m
 from fwbc.interaction.buffer import History
-from fwbc.robot.interface import JointCommand, ProprioSample
+from fwbc.robot.interface import ProprioSample
 
-CAMERAS = ("base", "hand", "third")
 N_STATE, N_ACTION = len(STATE_NAMES), len(ACTION_NAMES)
 
 
@@ -33,12 +32,12 @@ def policy_state(s: ProprioSample, base_cmd_prev: np.ndarray, figures) -> np.nda
     )
 
 
-def executed_action(jc: JointCommand, gripper_target_m: float, base_cmd_nom: np.ndarray, wbc: WBC) -> np.ndarray:
+def executed_action(arm_q_des: np.ndarray, gripper_target_m: float, base_cmd_nom: np.ndarray, wbc: WBC) -> np.ndarray:
     """The frame's `action`: arm joint targets the WBC sent (rad), gripper stroke target (m),
     nominal base command (m/s, m/s, rad/s), and the E pose those targets give in B (m, axis-angle rad)."""
-    ee = wbc.ee_pose_body(jc.arm_q_des)
+    ee = wbc.ee_pose_body(arm_q_des)
     return np.asarray(
-        [*jc.arm_q_des, gripper_target_m, *base_cmd_nom, *ee.translation, *pin.log3(ee.rotation)], np.float32
+        [*arm_q_des, gripper_target_m, *base_cmd_nom, *ee.translation, *pin.log3(ee.rotation)], np.float32
     )
 
 

@@ -31,11 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fwbc.interaction.buffer import History
+from fwbc.interaction.buffer import BufferConfig, History
 from fwbc.runtime.observation import N_STATE, PolicyObservation
 
 log = logging.getLogger("fwbc.serve")
-FORCE_K, FORCE_CHANNELS = 13, 2
+FORCE_K, FORCE_CHANNELS = BufferConfig().k, BufferConfig().channels
 
 
 class BadRequest(ValueError):

@@ -6,10 +6,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from fwbc.data.collect import ACTION_NAMES, STATE_NAMES
-from fwbc.runtime.observation import CAMERAS
-
-POLICY_HZ = 15
+from fwbc.data.collect import ACTION_NAMES, CAMERAS, POLICY_HZ, STATE_NAMES
 
 
 class PolicySpecError(ValueError):
