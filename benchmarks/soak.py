@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from fwbc.compensation.chain import CompensationChain
-from fwbc.runtime.actors import OperatorActor
+from fwbc.runtime.actors import operator_actor
 from fwbc.runtime.episode import start_task
 from fwbc.runtime.loop import ControlLoop
 
@@ -36,7 +36,7 @@ def main() -> None:
         loop = ControlLoop(
             sim,
             wbc,
-            OperatorActor(op_cls(task, wbc), sim),
+            operator_actor(op_cls(task, wbc), sim, wbc),
             world=sim,
             task=task,
             estimator=chain.est,

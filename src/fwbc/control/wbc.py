@@ -49,6 +49,11 @@ class WBCConfig:
     yaw_integral_limit_rps: float = 1.0
     ik_damping: float = 0.05
     ik_iterations: int = 3
+    # odometry velocity hold (off at 0): integrates the body twist commanded minus the twist the
+    # wheel encoders and steer angles measure, and adds it to the command — a non-force baseline that
+    # removes the wheel servos' steady-state speed deficit under load (docs/compensation.md)
+    odometry_hold_ki_per_s: float = 0.0
+    odometry_hold_limit: tuple[float, float, float] = (0.15, 0.1, 0.0)  # m/s, m/s, rad/s (yaw: the gyro PI holds it)
 
 
 @dataclass
@@ -114,6 +119,12 @@ class WBC:
         self._weight_n = pin.computeTotalMass(mdl) * GRAVITY_MPS2
         self._leg_xy_list = self.leg_xy.tolist()
         self._base_limits_list = self.base_limits.tolist()
+        # wheel ground velocities (vx_i, vy_i) = A (vx, vy, ωz); odometry is its least-squares inverse
+        a = np.zeros((8, 3))
+        for i, (x_i, y_i) in enumerate(self.leg_xy):
+            a[2 * i] = [1.0, 0.0, -y_i]
+            a[2 * i + 1] = [0.0, 1.0, x_i]
+        self._odom_pinv = np.linalg.pinv(a)
         self._jac_buf = np.zeros((4, mdl.nv))  # base at identity: E placement relative to B
         self.reset()
 
@@ -122,6 +133,7 @@ class WBC:
         self.last_exec = np.zeros(3)
         self._arm_q_target = None
         self._steer_hold = [0.0] * 4
+        self._odom_int = np.zeros(3)
 
     def clip_base_command(self, u: np.ndarray) -> np.ndarray:
         lim = np.array([self.cfg.vx_limit_mps, self.cfg.vy_limit_mps, self.cfg.wz_limit_rps])
@@ -180,6 +192,8 @@ class WBC:
         lim3 = self._base_limits_list
         ux, uy, uz = (min(max(float(v), -m), m) for v, m in zip(cmd.base_vel_cmd, lim3, strict=True))
         self.last_exec = np.array([ux, uy, uz])
+        if cfg.odometry_hold_ki_per_s > 0:
+            ux, uy, uz = self._odometry_hold(s, ux, uy, uz, dt)
         err = uz - gz
         ilim = cfg.yaw_integral_limit_rps
         self._yaw_int = min(max(self._yaw_int + cfg.yaw_rate_ki_per_s * err * dt, -ilim), ilim)
@@ -206,6 +220,20 @@ class WBC:
             gripper_q_des=min(max(float(cmd.gripper_q_target), 0.0), fig.arm.finger_stroke_m),
         )
 
+    def odometry_twist(self, s: ProprioSample) -> np.ndarray:
+        """The body twist (vx, vy, ωz) in B that the wheel speeds and steer angles measure."""
+        r = self.fig.legs.wheel_radius_m
+        v = np.empty(8)
+        v[0::2] = r * s.wheel_dq * np.cos(s.steer_q)
+        v[1::2] = r * s.wheel_dq * np.sin(s.steer_q)
+        return self._odom_pinv @ v
+
+    def _odometry_hold(self, s: ProprioSample, ux: float, uy: float, uz: float, dt: float):
+        err = np.array([ux, uy, uz]) - self.odometry_twist(s)
+        lim = np.asarray(self.cfg.odometry_hold_limit)
+        self._odom_int = np.clip(self._odom_int + self.cfg.odometry_hold_ki_per_s * err * dt, -lim, lim)
+        return (float(v) for v in np.array([ux, uy, uz]) + self._odom_int)
+
     def swerve(self, vx: float, vy: float, wz: float, steer_q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Steer angles (rad) and wheel speeds (rad/s) that realise the body twist (vx, vy, ωz).
 
@@ -231,7 +259,9 @@ class WBC:
             speeds[i] = sign * speed * max(math.cos(best - q_i), 0.0) / r
         return np.array(targets), np.array(speeds)
 
-    def solve_arm_ik(self, arm_q_start: np.ndarray, pos_b: np.ndarray, quat_wxyz_b: np.ndarray) -> np.ndarray:
+    def solve_arm_ik(
+        self, arm_q_start: np.ndarray, pos_b: np.ndarray, quat_wxyz_b: np.ndarray, iterations: int | None = None
+    ) -> np.ndarray:
         """Damped least-squares IK for E in B (base at identity), warm-started."""
         mdl, data, cfg = self.pr.model, self.pr.data, self.cfg
         q = self._ik_q
@@ -239,7 +269,7 @@ class WBC:
         target = pin.SE3(pin.Quaternion(*quat_wxyz_b).toRotationMatrix(), np.asarray(pos_b, float))
         fid = self.pr.ee_frame_id
         lo, hi = mdl.lowerPositionLimit[self._q_arm], mdl.upperPositionLimit[self._q_arm]
-        for _ in range(cfg.ik_iterations):
+        for _ in range(cfg.ik_iterations if iterations is None else iterations):
             pin.framesForwardKinematics(mdl, data, q)
             err = pin.log6(data.oMf[fid].actInv(target)).vector
             jac = pin.computeFrameJacobian(mdl, data, q, fid, pin.LOCAL)[:, self._v_arm]

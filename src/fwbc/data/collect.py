@@ -36,9 +36,9 @@ STATE_NAMES = [
     "imu_gyro_x",
     "imu_gyro_y",
     "imu_gyro_z",
-    "base_cmd_prev_vx",
-    "base_cmd_prev_vy",
-    "base_cmd_prev_wz",
+    "base_nom_prev_vx",
+    "base_nom_prev_vy",
+    "base_nom_prev_wz",
     "body_height",
 ]
 ACTION_NAMES = [

@@ -2,9 +2,9 @@
 command; a 15 Hz actor (a policy) answers from the action chunk it is executing and is handed a
 `PolicyObservation` on the ticks that start a 15 Hz frame.
 
-- `OperatorActor`: the scripted hybrid position–force operator (data collection). It still acts at
-  200 Hz through its own code (its contact behaviour lives there, not in the recorded action:
-  docs/runtime.md); the force-task issue moves it behind the action interface.
+- `OperatorActor`: the scripted hybrid position–force operator (data collection): one 16-D action
+  per 15 Hz frame, executed like a policy's (`FrameActions`); `ReplayActor` re-executes recorded
+  actions; `ScenarioActor` runs an estimator recording's 200 Hz script.
 - `PolicyActor`: a pi05_force checkpoint (local) or any `infer(obs) -> chunk` callable (remote).
 - `ChunkExecutor`: chunks → one action per 200 Hz tick, time-aligned and interpolated.
 """
@@ -20,7 +20,7 @@ import numpy as np
 
 from fwbc.control.wbc import WBC, WBCCommand
 from fwbc.robot.interface import ProprioSample
-from fwbc.runtime.observation import N_ACTION, PolicyObservation, policy_batch
+from fwbc.runtime.observation import N_ACTION, PolicyObservation, executed_action, policy_batch
 from fwbc.runtime.spec import POLICY_HZ, PolicySpec, check_compatible
 
 BASE_DIMS = slice(7, 10)  # the nominal base command (vx, vy, ωz) in the 16-D action
@@ -33,10 +33,107 @@ class TickCommand:
     phase: str = "policy"
     force_intent_b: np.ndarray = field(default_factory=lambda: np.zeros(3))  # metadata only
     action_source: str = ""  # "chunk <id> @ <index>" / "hold: …" (logged)
+    action: np.ndarray | None = None  # (16,) the 15 Hz action set on this tick (frame actors), else None
+
+
+def hold_action(s: ProprioSample, wbc: WBC, stroke_m: float) -> np.ndarray:
+    """The action that holds the robot where it is: arm at its measured pose, gripper as it is, base still."""
+    grip = float(np.clip(s.gripper_q, 0, stroke_m))
+    return executed_action(np.asarray(s.arm_q, float), grip, np.zeros(3), wbc).astype(np.float64)
+
+
+class FrameActions:
+    """One action per 15 Hz frame, reached by the end of the frame: linearly interpolated from the
+    action being executed when it is set (a 1-step chunk per frame). The execution of the scripted
+    operator, of a replayed episode and of the Gymnasium env's actions."""
+
+    def __init__(self, hold_action: np.ndarray, fps: float = POLICY_HZ):
+        self.fps = float(fps)
+        self.reset(hold_action)
+
+    def reset(self, hold_action: np.ndarray) -> None:
+        self.prev = self.next = np.asarray(hold_action, np.float64).copy()
+        self.t0, self.t1 = 0.0, 1.0 / self.fps
+
+    def set_action(self, a: np.ndarray, t_s: float) -> None:
+        self.prev, self.next = self.current(t_s), np.asarray(a, np.float64).copy()
+        self.t0, self.t1 = t_s, t_s + 1.0 / self.fps
+
+    def current(self, t_s: float) -> np.ndarray:
+        w = min(max((t_s - self.t0) / (self.t1 - self.t0), 0.0), 1.0)
+        return (1 - w) * self.prev + w * self.next
 
 
 class OperatorActor:
-    """The scripted operator as an actor (it reads privileged sim state, as a human would see)."""
+    """The scripted operator as a 15 Hz actor: on each frame it returns one action (`Operator.act`),
+    stored as float32 exactly as the dataset holds it, and executed like any 15 Hz action
+    (`FrameActions` → `action_to_command` → WBC), so replaying the recorded actions reproduces the
+    episode (it reads privileged sim state, as a human would see)."""
+
+    needs_observation = True  # only to know the frame ticks; it reads the sim, not the observation
+
+    def __init__(self, operator, sim, wbc: WBC):
+        self.op, self.sim, self.wbc = operator, sim, wbc
+        self.stroke_m = wbc.fig.arm.finger_stroke_m
+        self.frames = None
+        self.n = 0
+        self.phase, self.force = "free", np.zeros(3)
+
+    @property
+    def done(self) -> bool:
+        return self.op.done
+
+    def reset(self, hold_action: np.ndarray) -> None:
+        self.frames = FrameActions(hold_action)
+        self.n = 0
+
+    def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
+        if self.frames is None or k == 0:  # a new episode: hold where the robot is until the first frame
+            self.reset(hold_action(s, self.wbc, self.stroke_m))
+        action = None
+        if obs is not None:
+            out = self.op.act(s.t_s, s, self.sim)
+            action = np.asarray(out.action, np.float32)
+            self.frames.set_action(action, t_s)
+            self.phase, self.force = out.phase, np.asarray(out.force_intent_b, float)
+            self.n += 1
+        cmd = action_to_command(self.frames.current(t_s), self.wbc, self.stroke_m)
+        return TickCommand(cmd, cmd.base_vel_cmd.copy(), self.phase, self.force, f"operator {self.n - 1}", action)
+
+
+class ReplayActor:
+    """A recorded episode's 15 Hz actions, executed exactly as the operator's were (`fwbc rollout
+    --replay`); done at the recorded episode's last tick."""
+
+    needs_observation = True
+
+    def __init__(self, actions: np.ndarray, wbc: WBC, n_ticks: int | None = None):
+        a = np.asarray(actions, np.float32)
+        if a.ndim != 2 or a.shape[1] != N_ACTION or not len(a):
+            raise ValueError(f"replay needs (F, {N_ACTION}) actions, got {a.shape}")
+        self.actions, self.wbc, self.n_ticks = a, wbc, n_ticks
+        self.stroke_m = wbc.fig.arm.finger_stroke_m
+        self.done = False
+
+    def reset(self, hold_action: np.ndarray) -> None:
+        self.frames = FrameActions(hold_action)
+        self.n = 0
+        self.done = False
+
+    def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
+        action = None
+        if obs is not None and self.n < len(self.actions):
+            action = self.actions[self.n]
+            self.frames.set_action(action, t_s)
+            self.n += 1
+        if self.n_ticks is not None and k >= self.n_ticks - 1:
+            self.done = True
+        cmd = action_to_command(self.frames.current(t_s), self.wbc, self.stroke_m)
+        return TickCommand(cmd, cmd.base_vel_cmd.copy(), "replay", np.zeros(3), f"replay {self.n - 1}", action)
+
+
+class ScenarioActor:
+    """A scripted recording's 200 Hz command (estimator recordings: excitation, payloads, touches)."""
 
     needs_observation = False
 
@@ -47,9 +144,19 @@ class OperatorActor:
     def done(self) -> bool:
         return self.op.done
 
-    def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
-        out = self.op.command(s.t_s, s, self.sim)
-        return TickCommand(out.cmd, out.base_cmd_nom, out.phase, out.force_intent_b, "operator")
+    def reset(self, hold_action: np.ndarray) -> None:
+        pass
+
+    def tick(self, k: int, t_s: float, s: ProprioSample, obs) -> TickCommand:
+        cmd, phase, force = self.op.command(s.t_s, s, self.sim)
+        return TickCommand(cmd, np.asarray(cmd.base_vel_cmd, float).copy(), phase, force, "scenario")
+
+
+def operator_actor(operator, sim, wbc: WBC):
+    """The actor that runs a task's operator: 15 Hz actions, or a recording's 200 Hz commands."""
+    if getattr(operator, "rate", "frame") == "tick":
+        return ScenarioActor(operator, sim)
+    return OperatorActor(operator, sim, wbc)
 
 
 class ScriptedActor:
@@ -235,8 +342,8 @@ class PolicyActor:
 
 
 class ExternalActor:
-    """Actions handed in from outside (the Gymnasium env): one action per 15 Hz frame, linearly
-    interpolated from the previous one over the frame (a 1-step chunk per frame)."""
+    """Actions handed in from outside (the Gymnasium env), executed like the operator's
+    (`FrameActions`: one action per 15 Hz frame, reached by the end of the frame)."""
 
     needs_observation = False
     done = False
@@ -246,16 +353,13 @@ class ExternalActor:
         self.reset(np.zeros(N_ACTION))
 
     def reset(self, hold_action: np.ndarray) -> None:
-        self.prev = self.next = np.asarray(hold_action, np.float64).copy()
-        self.t0, self.t1 = 0.0, 1.0 / POLICY_HZ
+        self.frames = FrameActions(hold_action)
 
     def set_action(self, a: np.ndarray, t_s: float) -> None:
-        self.prev, self.next = self.current(t_s), np.asarray(a, np.float64).copy()
-        self.t0, self.t1 = t_s, t_s + 1.0 / POLICY_HZ
+        self.frames.set_action(a, t_s)
 
     def current(self, t_s: float) -> np.ndarray:
-        w = min(max((t_s - self.t0) / (self.t1 - self.t0), 0.0), 1.0)
-        return (1 - w) * self.prev + w * self.next
+        return self.frames.current(t_s)
 
     def tick(self, k, t_s, s, obs) -> TickCommand:
         cmd = action_to_command(self.current(t_s), self.wbc, self.stroke_m)

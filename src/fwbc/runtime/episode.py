@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fwbc.control.wbc import WBC
+from fwbc.control.wbc import WBC, WBCConfig
 from fwbc.data.collect import EpisodeSummary
-from fwbc.runtime.actors import LocalPolicy, OperatorActor, PolicyActor
+from fwbc.runtime.actors import LocalPolicy, PolicyActor, ReplayActor, hold_action, operator_actor
 from fwbc.runtime.faults import FaultyEstimator, FaultyPolicy, FaultyRobot, plan_faults
 from fwbc.runtime.log import EpisodeLog
 from fwbc.runtime.loop import ControlLoop, LoopResult
@@ -26,12 +26,19 @@ def _metrics(task) -> dict:
     return {k: (float(v) if isinstance(v, (int, float, np.floating)) else v) for k, v in task.metrics().items()}
 
 
-def start_task(task_name: str, seed: int, episode: int = 0, variant: str = "", config: SimConfig | None = None):
+def start_task(
+    task_name: str,
+    seed: int,
+    episode: int = 0,
+    variant: str = "",
+    config: SimConfig | None = None,
+    wbc_config: WBCConfig | None = None,
+):
     """(task, operator class, sim, wbc, first sample): the sim built for the task and reset."""
     task, op_cls = make_task(task_name, seed, episode, variant)
     cfg = config or SimConfig()
     sim = SimRobot(cfg, world_xml=task.world_xml(), equality_xml=task.equality_xml())
-    wbc = WBC(figures=cfg.figures)
+    wbc = WBC(wbc_config, figures=cfg.figures)
     s = sim.reset(seed=seed, base_xy_yaw=task.base_start())
     task.setup(sim)
     return task, op_cls, sim, wbc, s
@@ -47,12 +54,29 @@ def run_episode(
     variant: str = "",
     config: SimConfig | None = None,
     estimator=None,
+    *,
+    force: bool = True,
+    compensation: str = "support",
+    wbc_config: WBCConfig | None = None,
+    replay: np.ndarray | None = None,
+    replay_ticks: int | None = None,
 ) -> EpisodeSummary:
     """One scripted-operator episode, written as `stream/ep_N.parquet` + `frames/ep_N.npz`.
     With an `estimator` its live estimate is logged too (stream `tau_ext_hat`, frames
-    `interaction_est`); it never changes what the operator does."""
-    task, op_cls, sim, wbc, s = start_task(task_name, seed, episode, variant, config)
-    op = op_cls(task, wbc)  # a recording's scenario sets itself up here (e.g. the payload in the gripper)
+    `interaction_est`); it never changes what the operator does unless `compensation="on"`.
+
+    The bench variants (docs/tasks.md): `force=False` drops the force intent from the action;
+    `compensation` is the demonstrator's `support` (collection), `off`, or the shipped chain (`on`);
+    `wbc_config` e.g. the odometry-hold WBC. `replay` (F, 16): execute these actions instead of the
+    operator (the same seed reproduces the recorded episode)."""
+    task, op_cls, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config)
+    op = op_cls(task, wbc, force=force)  # a recording's scenario sets itself up here (e.g. the payload)
+    chain = None
+    if compensation in ("on", "gt"):
+        from fwbc.compensation.chain import CompensationChain
+
+        chain = CompensationChain.shipped()
+        estimator = chain.est if estimator is None else estimator
     stem = f"ep_{episode:06d}"
     out_dir = Path(out_dir)
     log = EpisodeLog(
@@ -62,13 +86,22 @@ def run_episode(
         getattr(task, "payload_kg", 0.0),
     )
     cams = Cameras(sim.model, image_px) if cameras else None
+    if replay is not None:
+        actor = ReplayActor(replay, wbc, replay_ticks)
+    else:
+        actor = operator_actor(op, sim, wbc)
+    actor.reset(hold_action(s, wbc, sim.cfg.figures.arm.finger_stroke_m))
+    if getattr(op, "rate", "frame") == "tick" and compensation == "support":
+        compensation = "off"  # an estimator recording is scripted joint motion, not a demonstration
     loop = ControlLoop(
         sim,
         wbc,
-        OperatorActor(op, sim),
+        actor,
         world=sim,
         task=task,
         estimator=estimator,
+        chain=chain,
+        compensation=compensation,
         cameras=cams,
         frames=True,
         subscribers=[log],
@@ -253,11 +286,3 @@ def rollout(
     if profile:
         summary["timing"] = {k: np.array(v) for k, v in loop.timing.items()}
     return summary
-
-
-def hold_action(s, wbc: WBC, stroke_m: float) -> np.ndarray:
-    """The action that holds the robot where it is: arm at its measured pose, gripper as it is, base still."""
-    from fwbc.runtime.observation import executed_action
-
-    grip = float(np.clip(s.gripper_q, 0, stroke_m))
-    return executed_action(np.asarray(s.arm_q, float), grip, np.zeros(3), wbc).astype(np.float64)

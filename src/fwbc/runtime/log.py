@@ -75,7 +75,7 @@ def stream_row(d, world, episode: int, phase: str, payload_kg: float) -> dict:
         e = d.estimate
         row.update(tau_ext_hat=e.tau_ext_nm, est_alpha=e.alpha, est_valid=e.valid, est_age_s=e.age_s)
     if d.comp is not None:
-        row.update(comp_proposal=d.comp.proposal, comp_gated=d.comp.shaped.gated)
+        row.update(comp_proposal=d.comp.proposal, comp_gated=d.comp.shaped is not None and d.comp.shaped.gated)
     return row
 
 
@@ -109,7 +109,10 @@ class EpisodeLog:
         f = self.frames
         rec = {
             "state": o.state,
-            "action": executed_action(d.jc.arm_q_des, d.command.cmd.gripper_q_target, d.command.base_cmd_nom, loop.wbc),
+            # a frame actor's action as it set it (replayable); else what the WBC executed this tick
+            "action": d.command.action
+            if d.command.action is not None
+            else executed_action(d.jc.arm_q_des, d.command.cmd.gripper_q_target, d.command.base_cmd_nom, loop.wbc),
             "tick": d.k,
             "t_s": o.t_s,
             "stage": d.stage,

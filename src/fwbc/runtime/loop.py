@@ -31,7 +31,9 @@ from fwbc.runtime.observation import Cameras, PolicyObservation, policy_state
 from fwbc.runtime.spec import POLICY_HZ
 from fwbc.sim.tasks.base import N_STAGES, StageTracker
 
-COMPENSATION_MODES = ("off", "on", "gt")
+# off: u_nom straight to the WBC · on: the learned chain fed the live estimate · gt: the learned
+# chain fed the true load · support: the demonstrator's privileged body support (fwbc.teleop.support)
+COMPENSATION_MODES = ("off", "on", "gt", "support")
 COS_45 = math.cos(math.radians(45))
 
 
@@ -108,12 +110,16 @@ class ControlLoop:
     ):
         if compensation not in COMPENSATION_MODES:
             raise ValueError(f"compensation must be one of {COMPENSATION_MODES}, got {compensation!r}")
-        if compensation != "off" and chain is None:
+        if compensation in ("on", "gt") and chain is None:
             raise ValueError(f"compensation={compensation!r} needs a CompensationChain")
-        if compensation == "gt" and world is None:
-            raise ValueError("compensation='gt' needs the simulator's ground truth (world=)")
+        if compensation in ("gt", "support") and world is None:
+            raise ValueError(f"compensation={compensation!r} needs the simulator's ground truth (world=)")
         self.robot, self.wbc, self.actor = robot, wbc, actor
         self.world, self.task, self.est, self.chain = world, task, estimator, chain
+        if compensation == "support":
+            from fwbc.teleop.support import BodySupport
+
+            self.support = BodySupport(world, wbc)
         self.compensation, self.cameras, self.frames = compensation, cameras, frames
         self.subscribers = list(subscribers)
         self.task_text = task_text or getattr(task, "text", "")
@@ -143,7 +149,7 @@ class ControlLoop:
         self.est_buf, self.gt_buf = InteractionBuffer(), InteractionBuffer()
         self.tracker = StageTracker()
         self.stage_times: list[float] = []
-        self.prev_exec = np.zeros(3)
+        self.prev_nom = np.zeros(3)  # the actor's previous nominal base command (observation.state)
         self.last_sample_t = -math.inf
         self.last_estimate: Estimate | None = None
         self._imu_prev, self._imu_same = None, 0
@@ -211,7 +217,7 @@ class ControlLoop:
         hist_gt: History | None = self.gt_buf.history_at(s.t_s) if self.world is not None else None
         hist_est: History | None = self.est_buf.history_at(s.t_s) if self.est is not None else None
         return PolicyObservation(
-            s.t_s, k, policy_state(s, self.prev_exec, self.figures), self.task_text, images, hist_gt, hist_est
+            s.t_s, k, policy_state(s, self.prev_nom, self.figures), self.task_text, images, hist_gt, hist_est
         )
 
     # ---- one tick ----------------------------------------------------------------------------
@@ -271,7 +277,9 @@ class ControlLoop:
         comp = None
         if self.compensation != "off":
             u_nom = np.asarray(cmd.base_vel_cmd, np.float64).copy()
-            if self.compensation == "gt":
+            if self.compensation == "support":
+                comp = self.support.step(u_nom, gt)
+            elif self.compensation == "gt":
                 comp = self.chain.step_estimate(s, u_nom, gt.tau_ext_nm, True, self.age_s(t_now, s.t_s), t_now)
             elif est is None:
                 comp = self.chain.step_estimate(s, u_nom, np.full(6, np.nan), False, math.inf, t_now)
@@ -299,7 +307,7 @@ class ControlLoop:
         data = TickData(k, t_now, s, tc, jc, self.wbc.last_exec.copy(), est, comp, gt, stage, conditions, obs, event)
         for sub in self.subscribers:
             sub.on_tick(data)
-        self.prev_exec = self.wbc.last_exec.copy()
+        self.prev_nom = np.asarray(tc.base_cmd_nom, np.float64).copy()
         t5 = clock()
         self.s = self.robot.step()
         self.k += 1

@@ -23,11 +23,12 @@ from fwbc.robot.interface import ProprioSample
 N_STATE, N_ACTION = len(STATE_NAMES), len(ACTION_NAMES)
 
 
-def policy_state(s: ProprioSample, base_cmd_prev: np.ndarray, figures) -> np.ndarray:
-    """`observation.state` from one sample and the base command of the previous tick."""
+def policy_state(s: ProprioSample, base_nom_prev: np.ndarray, figures) -> np.ndarray:
+    """`observation.state` from one sample and the previous tick's *nominal* base command (the
+    actor's own output — never the executed one, which carries the body support / compensation)."""
     roll, pitch = roll_pitch_from_quat_wxyz(s.imu_quat_wxyz)
     return np.asarray(
-        [*s.arm_q, s.gripper_q, roll, pitch, *s.imu_gyro, *base_cmd_prev, body_height_m(s.leg_q, figures)],
+        [*s.arm_q, s.gripper_q, roll, pitch, *s.imu_gyro, *base_nom_prev, body_height_m(s.leg_q, figures)],
         np.float32,
     )
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fwbc.control.wbc import WBC
-from fwbc.runtime.actors import OperatorActor
+from fwbc.runtime.actors import ScenarioActor
 from fwbc.runtime.log import EpisodeLog
 from fwbc.runtime.loop import ControlLoop
 from fwbc.runtime.observation import Cameras
@@ -69,7 +69,7 @@ def record(
     loop = ControlLoop(
         sim,
         wbc,
-        OperatorActor(op, sim),
+        ScenarioActor(op, sim),
         world=sim,
         estimator=estimator,
         chain=chain,

@@ -57,6 +57,10 @@ class Randomisation:
     arm_link_mass_scale: tuple[float, float] = (0.95, 1.05)
     base_mass_scale: tuple[float, float] = (0.97, 1.03)
     ground_friction: tuple[float, float] = (0.8, 1.2)
+    # the drives' wheel velocity loop is proportional only (τ = kv (ω* − ω)): a sustained load needs a
+    # speed error, so the body creeps at F R² / (4 kv). kv (drive tuning, torque constant, supply
+    # voltage) differs per episode, so no controller or compensation can learn one constant.
+    wheel_kv_scale: tuple[float, float] = (0.6, 1.6)
 
 
 @dataclass(frozen=True)

@@ -97,6 +97,8 @@ class SimRobot:
             "body_mass": m.body_mass.copy(),
             "body_inertia": m.body_inertia.copy(),
             "geom_friction": m.geom_friction.copy(),
+            "actuator_gainprm": m.actuator_gainprm.copy(),
+            "actuator_biasprm": m.actuator_biasprm.copy(),
         }
         self.push_world_n = np.zeros(3)
         self.t_s = 0.0
@@ -183,6 +185,14 @@ class SimRobot:
         m.body_inertia[self._base_body] *= sb
         if self._floor_geom >= 0:
             m.geom_friction[self._floor_geom, 0] *= rng.uniform(*rs.ground_friction)
+        kv = self.cfg.gains.wheel_kv_nms_per_rad * rng.uniform(*rs.wheel_kv_scale)
+        m.actuator_gainprm[self.act_vel_wheel, 0] = kv  # MuJoCo's velocity actuator: gain kv, bias −kv·ω
+        m.actuator_biasprm[self.act_vel_wheel, 2] = -kv
+
+    @property
+    def wheel_kv_nms_per_rad(self) -> float:
+        """This episode's wheel velocity-servo gain (privileged: only the sim knows it exactly)."""
+        return float(self.model.actuator_gainprm[self.act_vel_wheel[0], 0])
 
     # ---- 200 Hz tick --------------------------------------------------------------------------
     def write(self, cmd: JointCommand) -> None:

@@ -9,7 +9,7 @@ import numpy as np
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
 from fwbc.sim.tasks.base import base_pose
 from fwbc.sim.tasks.door import Door
-from fwbc.teleop.operator import Operator, OperatorOutput
+from fwbc.teleop.operator import Operator, OperatorAction
 
 OPEN, CLOSED = 0.04, 0.0
 TUCK_ARM_Q_RAD = np.array([0.0, -1.9, 2.6, 0.0, -0.7, 0.0])
@@ -50,7 +50,7 @@ class DoorOperator(Operator):
         pos, rot = base_pose(sim)
         return rot.T @ (p - pos), mat_to_quat_wxyz(rot.T @ r_w), rot.T @ normal
 
-    def command(self, t, s, sim) -> OperatorOutput:
+    def act(self, t, s, sim) -> OperatorAction:
         task: Door = self.task
         zero = np.zeros(3)
         st = self.state

@@ -1,16 +1,20 @@
 """Scripted hybrid position–force operator (the simulated teleoperator).
 
-Like the paper's Pico operator it commands an end-effector pose target plus tangential and normal
-force commands, applied as a feed-forward Jᵀf term and logged as `force_intent` (metadata only,
-never a model input), and a base velocity command. Being scripted, it reads privileged sim state
-(object poses, the true load on the arm).
+It acts like a policy: once per 15 Hz frame it returns one 16-D action (docs/dataset.md), which
+the runtime executes exactly as it executes a policy's (`OperatorActor`). What it needs between
+frames — holding a contact force — is done by the controller that executes the action: the force
+intent f (N, in B) is written into the arm's joint targets as a *virtual target*,
 
-Body support: when the arm is loaded (true external contact on the arm), a skilled operator
-drives against the load so the body does not drift: u_exec = u_nom + r with
-r = −c ⊙ [F_x, F_y, M_z/ℓ²] of the true body-frame load, c = R²/(4 k_v) — the velocity deficit the
-wheel velocity servos develop under that load — bounded by ±`support_limit`. The difference
-u_exec − u_nom is the compensation target of the generator (issue 6); it depends only on the body
-load, so it is learnable from the estimated load.
+    q_target = q_contact + Kp⁻¹ J(q_contact)ᵀ f,
+
+so that the joint servos (stiffness Kp, `ServoGains.arm_kp_nm_per_rad`) press with f when the hand
+is held at the contact pose (compliance-based imitation: the stiffness turns a position offset into
+a force). A demonstration thus holds exactly what a policy can output; `force_intent` is logged as
+metadata only. Being scripted, the operator reads privileged sim state (object poses).
+
+Body support (the demonstrator's base correction under load) is not part of the action: it is the
+`support` compensation mode (fwbc.teleop.support), applied at 200 Hz after the action, like the
+learned compensation it is the target of.
 """
 
 from __future__ import annotations
@@ -19,8 +23,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fwbc.control.wbc import WBC, WBCCommand
+from fwbc.control.wbc import WBC
 from fwbc.robot.interface import ProprioSample
+from fwbc.runtime.observation import executed_action
+from fwbc.runtime.spec import POLICY_HZ
 from fwbc.sim.robot_sim import SimRobot
 from fwbc.sim.tasks.base import Task, base_pose, yaw_of
 
@@ -45,31 +51,29 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class OperatorOutput:
-    cmd: WBCCommand  # what goes to the WBC; cmd.base_vel_cmd = u_exec
-    base_cmd_nom: np.ndarray  # (3,) the task-level base command, before body support
+class OperatorAction:
+    action: np.ndarray  # (16,) float32, the dataset's `action` (what the runtime executes)
     phase: str
-    force_intent_b: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N, in B
+    force_intent_b: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N, in B (metadata)
 
 
 class Operator:
-    support_limit = np.array([0.15, 0.1, 0.3])
     drive_limit = np.array([0.45, 0.3, 0.5])
     ee_speed_limit_mps = 0.3
     joint_speed_limit_rps = 1.2
+    ik_iterations = 8
 
-    def __init__(self, task: Task, wbc: WBC):
+    def __init__(self, task: Task, wbc: WBC, force: bool = True):
         self.task = task
         self.wbc = wbc
+        self.force = bool(force)  # False: the force intent is dropped from the action (a bench variant)
         self.state = "start"
         self.t_state = 0.0
         self.done = False
-        self._last_ee: np.ndarray | None = None
-        self._last_q: np.ndarray | None = None
-        lg = wbc.fig.legs
-        kv = task.sim.cfg.gains.wheel_kv_nms_per_rad  # the task is set up on its sim first
-        self.support_gain = lg.wheel_radius_m**2 / (4 * kv)  # m/s per N
-        self.support_lever2 = wbc.half_track_m**2
+        self.kp = np.asarray(task.sim.cfg.gains.arm_kp_nm_per_rad, float)  # the task is set up on its sim first
+        self._t_last: float | None = None
+        self._last_ee: np.ndarray | None = None  # rate-limited E position target (m, in B)
+        self._last_q: np.ndarray | None = None  # last arm target without the force offset (rad)
 
     # ---- state machine helpers
     def goto(self, state: str, t: float) -> None:
@@ -88,20 +92,13 @@ class Operator:
         u = np.array([gain * err_b[0], gain * err_b[1], 1.5 * yaw_err])
         return np.clip(u, -self.drive_limit, self.drive_limit), float(np.hypot(*err_b[:2]) + 0.3 * abs(yaw_err))
 
-    def body_support(self, sim: SimRobot) -> np.ndarray:
-        gt = sim.ground_truth()
-        if not gt.contact:
-            return np.zeros(3)
-        f, m = gt.wrench_body[:3], gt.wrench_body[3:]
-        r = -self.support_gain * np.array([f[0], f[1], m[2] / self.support_lever2])
-        return np.clip(r, -self.support_limit, self.support_limit)
-
     # ---- arm
     def ee_world_to_body(self, sim: SimRobot, p_world: np.ndarray) -> np.ndarray:
         pos, rot = base_pose(sim)
         return rot.T @ (np.asarray(p_world) - pos)
 
-    def command(self, t: float, s: ProprioSample, sim: SimRobot) -> OperatorOutput:
+    def act(self, t: float, s: ProprioSample, sim: SimRobot) -> OperatorAction:
+        """The action of the 15 Hz frame at time t."""
         raise NotImplementedError
 
     def output(
@@ -115,36 +112,33 @@ class Operator:
         gripper: float = 0.04,
         force_b: np.ndarray | None = None,
         phase: str = "free",
-        support: bool = True,
-    ) -> OperatorOutput:
+    ) -> OperatorAction:
+        """One frame's action: E-pose targets go through IK (rate-limited like a human hand, starting
+        from where the arm is), joint targets are rate-limited, and the force intent is added as the
+        virtual-target offset Kp⁻¹ Jᵀ f."""
         f = np.zeros(3) if force_b is None else np.asarray(force_b, float)
-        tau_ff = self.wbc.ee_force_to_torque(s.arm_q, f)
-        # a human operator's hand moves smoothly: rate-limit the targets (and start from where the arm is)
-        dt = 1.0 / sim.control_hz
+        dt = 1.0 / POLICY_HZ if self._t_last is None else max(s.t_s - self._t_last, 1.0 / sim.control_hz)
+        self._t_last = s.t_s
+        q_start = np.asarray(s.arm_q, float) if self._last_q is None else self._last_q
         if ee_pos_b is not None:
             if self._last_ee is None:
-                self._last_ee = self.wbc.ee_pose_body(s.arm_q).translation.copy()
+                self._last_ee = self.wbc.ee_pose_body(q_start).translation.copy()
             step = np.asarray(ee_pos_b, float) - self._last_ee
             n = float(np.linalg.norm(step))
             lim = self.ee_speed_limit_mps * dt
             self._last_ee = self._last_ee + (step if n <= lim else step * (lim / n))
-            ee_pos_b = self._last_ee.copy()
-            self._last_q = None
-        elif arm_q is not None:
-            if self._last_q is None:
-                self._last_q = np.asarray(s.arm_q, float).copy()
+            quat = QUAT_IDENTITY if ee_quat_b is None else ee_quat_b
+            q_c = self.wbc.solve_arm_ik(q_start, self._last_ee, quat, iterations=self.ik_iterations)
+        else:
+            target = q_start if arm_q is None else np.asarray(arm_q, float)
             lim = self.joint_speed_limit_rps * dt
-            self._last_q = self._last_q + np.clip(np.asarray(arm_q, float) - self._last_q, -lim, lim)
-            arm_q = self._last_q.copy()
+            q_c = q_start + np.clip(target - q_start, -lim, lim)
             self._last_ee = None
-        u_exec = base_nom + (self.body_support(sim) if support else 0.0)
-        cmd = WBCCommand(
-            base_vel_cmd=u_exec,
-            ee_target_body=None
-            if ee_pos_b is None
-            else (np.asarray(ee_pos_b, float), QUAT_IDENTITY if ee_quat_b is None else ee_quat_b),
-            arm_q_target=arm_q,
-            arm_tau_ff=tau_ff,
-            gripper_q_target=gripper,
-        )
-        return OperatorOutput(cmd, np.asarray(base_nom, float), phase, f)
+        self._last_q = q_c
+        q_target = q_c
+        if self.force and np.any(f):
+            q_target = q_c + self.wbc.ee_force_to_torque(q_c, f) / self.kp
+            lo, hi = self.wbc.arm_q_limits
+            q_target = np.clip(q_target, lo, hi)
+        a = executed_action(q_target, gripper, np.asarray(base_nom, float), self.wbc)
+        return OperatorAction(a, phase, f if self.force else np.zeros(3))

@@ -6,7 +6,7 @@ import numpy as np
 
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
 from fwbc.sim.tasks.pick_place import PickPlace
-from fwbc.teleop.operator import Operator, OperatorOutput
+from fwbc.teleop.operator import Operator, OperatorAction
 
 OPEN, CLOSED = 0.04, 0.0
 
@@ -15,7 +15,7 @@ class PickPlaceOperator(Operator):
     standoff_m = 0.56  # bottle centre ahead of B's origin while grasping
     grasp_offset_m = 0.01  # E ahead of the bottle centre (pads centred on it, palm clear)
 
-    def command(self, t, s, sim) -> OperatorOutput:
+    def act(self, t, s, sim) -> OperatorAction:
         task: PickPlace = self.task
         bottle = task.bottle_pos()
         st = self.state

@@ -8,7 +8,7 @@ import numpy as np
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
 from fwbc.sim.tasks.base import base_pose
 from fwbc.sim.tasks.wipe import Wipe
-from fwbc.teleop.operator import Operator, OperatorOutput
+from fwbc.teleop.operator import Operator, OperatorAction
 
 OPEN, CLOSED = 0.04, 0.0
 
@@ -23,8 +23,8 @@ class WipeOperator(Operator):
     stroke_step_m = 0.035
     max_passes = 2
 
-    def __init__(self, task, wbc):
-        super().__init__(task, wbc)
+    def __init__(self, task, wbc, force: bool = True):
+        super().__init__(task, wbc, force)
         self.passes = 0
         self.box_i = 0
         self.path: list[np.ndarray] = []
@@ -40,7 +40,7 @@ class WipeOperator(Operator):
             pts += [np.array([a, z]), np.array([b, z])]
         return pts
 
-    def command(self, t, s, sim) -> OperatorOutput:
+    def act(self, t, s, sim) -> OperatorAction:
         task: Wipe = self.task
         zero = np.zeros(3)
         st = self.state

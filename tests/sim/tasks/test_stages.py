@@ -5,7 +5,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from fwbc.runtime.actors import OperatorActor
+from fwbc.runtime.actors import operator_actor
 from fwbc.runtime.episode import start_task
 from fwbc.runtime.loop import ControlLoop
 from fwbc.runtime.tasks import make_task
@@ -29,7 +29,7 @@ class StageRecorder:
 def run_operator(name: str, seed: int = 3):
     task, op_cls, sim, wbc, s = start_task(name, seed)
     rec = StageRecorder()
-    loop = ControlLoop(sim, wbc, OperatorActor(op_cls(task, wbc), sim), world=sim, task=task, subscribers=[rec])
+    loop = ControlLoop(sim, wbc, operator_actor(op_cls(task, wbc), sim, wbc), world=sim, task=task, subscribers=[rec])
     loop.reset(s)
     loop.run(int(task.max_seconds * 200))
     return np.array(rec.conds), np.array(rec.stages), task, sim
