@@ -44,6 +44,9 @@ class WBCConfig:
     attitude_kd_s: float = 0.03
     max_extension_change_m: float = 0.06
     steer_hold_speed_mps: float = 0.01
+    # below the hold speed the modules park straight ahead after this long (as swerve firmware does);
+    # a load along x then meets only the proportional wheel-velocity servos: the body creeps (docs/sim.md)
+    steer_park_after_s: float = 0.5
     yaw_rate_kp: float = 1.0
     yaw_rate_ki_per_s: float = 3.0
     yaw_integral_limit_rps: float = 1.0
@@ -133,6 +136,7 @@ class WBC:
         self.last_exec = np.zeros(3)
         self._arm_q_target = None
         self._steer_hold = [0.0] * 4
+        self._still_s = 0.0
         self._odom_int = np.zeros(3)
 
     def clip_base_command(self, u: np.ndarray) -> np.ndarray:
@@ -198,7 +202,15 @@ class WBC:
         ilim = cfg.yaw_integral_limit_rps
         self._yaw_int = min(max(self._yaw_int + cfg.yaw_rate_ki_per_s * err * dt, -ilim), ilim)
         wz = uz + cfg.yaw_rate_kp * err + self._yaw_int
-        steer_q_des, wheel = self.swerve(ux, uy, wz, s.steer_q)
+        moving = math.hypot(ux, uy) + abs(wz) * self.half_track_m > cfg.steer_hold_speed_mps
+        self._still_s = 0.0 if moving else self._still_s + dt
+        if self._still_s > cfg.steer_park_after_s:  # parked straight: yaw corrections by wheel-speed difference
+            self._steer_hold = [0.0] * 4
+            r = self.fig.legs.wheel_radius_m
+            steer_q_des = np.zeros(4)
+            wheel = np.array([(ux - wz * y_i) / r * max(math.cos(q_i), 0.0) for (_, y_i), q_i in zip(self._leg_xy_list, s.steer_q.tolist(), strict=True)])
+        else:
+            steer_q_des, wheel = self.swerve(ux, uy, wz, s.steer_q)
         # ---- arm: joint servo + gravity feed-forward
         if cmd.ee_target_body is not None:
             start = self._arm_q_target if self._arm_q_target is not None else s.arm_q

@@ -145,6 +145,8 @@ class ControlLoop:
             self.est.reset()
         if self.chain is not None:
             self.chain.reset()
+        if self.compensation == "support":
+            self.support.reset()
         self.est_desc, self.gt_desc = ContactDescriptor(), ContactDescriptor()
         self.est_buf, self.gt_buf = InteractionBuffer(), InteractionBuffer()
         self.tracker = StageTracker()

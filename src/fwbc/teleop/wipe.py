@@ -17,7 +17,7 @@ class WipeOperator(Operator):
     standoff_m = 0.56  # eraser ahead of B while picking / placing
     board_reach_m = 0.50  # E ahead of B while wiping
     grasp_offset_m = 0.02  # E ahead of the eraser centre: its back face on the palm
-    normal_force_n = 20.0
+    normal_force_n = 18.0
     friction_ff = 0.3  # tangential force command = friction_ff × normal force, along the stroke
     stroke_speed_mps = 0.15
     stroke_step_m = 0.035
@@ -48,8 +48,13 @@ class WipeOperator(Operator):
         grasp_z = task.table_top_m + task.eraser_half_m[2]
         ex, ey = task.eraser_xy0
         pick_base = np.array([ex - self.standoff_m, ey])
-        bx = task.board_x
-        contact_x = bx - (task.eraser_half_m[0] - self.grasp_offset_m)  # E x with the eraser face on the board
+        inset = task.eraser_half_m[0] - self.grasp_offset_m  # E behind the eraser's front face
+
+        def contact_x(z):  # E x with the eraser face on the (leaning) board at height z
+            return float(task.face_x(z)) - inset
+
+        n_b = base_pose(sim)[1].T @ task.face_normal_world()  # into the board, in B
+        lean_q = np.array([np.cos(task.lean_rad / 2), 0.0, np.sin(task.lean_rad / 2), 0.0])  # eraser flat on it
         boxes = task.stain_boxes()
         if st == "start":
             self.goto("approach", t)
@@ -100,7 +105,7 @@ class WipeOperator(Operator):
             box = boxes[self.box_i]
             yc, zc = (box[0] + box[1]) / 2, (box[2] + box[3]) / 2
             pos = base_pose(sim)[0]
-            goal = np.array([contact_x - self.board_reach_m, yc])
+            goal = np.array([contact_x(zc) - self.board_reach_m, yc])
             if pos[1] > 0.3 and pos[0] < goal[0] - 0.05:  # clear of the side table first
                 goal = np.array([pos[0], 0.25])
             u, dist = self.drive_to(sim, goal, 0.0)
@@ -112,8 +117,8 @@ class WipeOperator(Operator):
         if st == "press":
             y, z = self.path[0]
             a = min(1.0, self.elapsed(t) / 1.0)
-            x = contact_x - 0.06 * (1 - a)
-            f = np.array([self.normal_force_n * a, 0.0, 0.0]) if a > 0.8 else zero
+            x = contact_x(z) - 0.06 * (1 - a)
+            f = self.normal_force_n * a * n_b if a > 0.8 else zero
             if self.elapsed(t) > 1.3:
                 self.seg_start = t
                 self.goto("wipe", t)
@@ -123,6 +128,7 @@ class WipeOperator(Operator):
                 s,
                 zero,
                 ee_pos_b=self.ee_world_to_body(sim, [x, y, z]),
+                ee_quat_b=lean_q,
                 gripper=CLOSED,
                 force_b=f,
                 phase="transition" if touch else "contact-hold",
@@ -134,7 +140,7 @@ class WipeOperator(Operator):
             a = min(1.0, self.elapsed(t) * self.stroke_speed_mps / length)
             y, z = p0 + a * seg
             direction_b = np.array([0.0, seg[0], seg[1]]) / length
-            f = np.array([self.normal_force_n, 0.0, 0.0]) + self.friction_ff * self.normal_force_n * direction_b
+            f = self.normal_force_n * n_b + self.friction_ff * self.normal_force_n * direction_b
             if a >= 1.0:
                 self.path.pop(0)
                 self.goto("wipe", t)
@@ -144,7 +150,8 @@ class WipeOperator(Operator):
                 sim,
                 s,
                 zero,
-                ee_pos_b=self.ee_world_to_body(sim, [contact_x, y, z]),
+                ee_pos_b=self.ee_world_to_body(sim, [contact_x(z), y, z]),
+                ee_quat_b=lean_q,
                 gripper=CLOSED,
                 force_b=f,
                 phase="contact-hold",
@@ -167,7 +174,8 @@ class WipeOperator(Operator):
                 sim,
                 s,
                 zero,
-                ee_pos_b=self.ee_world_to_body(sim, [contact_x - 0.08 * a, y, zc]),
+                ee_pos_b=self.ee_world_to_body(sim, [contact_x(zc) - 0.08 * a, y, zc]),
+                ee_quat_b=lean_q,
                 gripper=CLOSED,
                 phase="release",
             )

@@ -3,8 +3,11 @@
 Dirt lives on a 2 cm grid over the board. It is removed only where the eraser presses while
 sliding: in each tick, every cell under the eraser–board contact patch loses dirt at a rate
 k · F_n · v (F_n the eraser's total normal force on the board, v its sliding speed), and only
-when F_n ≥ `min_normal_force_n` and v ≥ `min_slide_speed_mps` — so cleaning needs sustained
-contact force. Stain patterns come from two families: `id` (in-domain: one or two rectangular
+inside the normal-force window `min_normal_force_n` ≤ F_n ≤ `max_normal_force_n` with
+v ≥ `min_slide_speed_mps` — too light and the dirt stays; pressing harder than the window for
+`excess_limit_s` in a row marks the board (the eraser skids and smears), and the Wiping stage can no
+longer succeed. The board's distance (±5 cm) and its lean about the horizontal axis (±5°) are drawn
+per episode — beyond what 96 px cameras resolve — so the right force needs a force sense. Stain patterns come from two families: `id` (in-domain: one or two rectangular
 blobs in the central region) and `ood` (out-of-domain: a diagonal stroke, or scattered spots
 near the edges); `eval` draws them 1:2 (id:ood) from the seed.
 """
@@ -31,7 +34,10 @@ class Wipe(Task):
     eraser_half_m = (0.03, 0.025, 0.03)  # held against the palm, 1 cm proud of the fingertips
     eraser_mass_kg = 0.12
     removal_per_n_m = 1.6  # k: dirt *= exp(−k F_n v dt)
-    min_normal_force_n = 5.0
+    min_normal_force_n = 8.0
+    max_normal_force_n = 35.0
+    excess_limit_s = 1.0
+    board_lean_rad = np.radians(5.0)  # ± per episode, about the board's horizontal (world y) axis
     min_slide_speed_mps = 0.02
     clean_goal = 0.85  # cleaned fraction for the Wiping stage
     reach_x_m = (0.35, 0.75)
@@ -44,7 +50,8 @@ class Wipe(Task):
     def __init__(self, params):
         super().__init__(params)
         r = self.rng
-        self.board_x = 1.25 + float(r.uniform(-0.05, 0.05))
+        self.board_x = 1.25 + float(r.uniform(-0.05, 0.05))  # the face at the board's mid height
+        self.lean_rad = float(r.uniform(-self.board_lean_rad, self.board_lean_rad))
         self.eraser_xy0 = np.array([self.board_x - 0.42 + r.uniform(-0.02, 0.02), 0.72 + r.uniform(-0.03, 0.03)])
         variant = params.variant or "id"
         if variant == "eval":
@@ -54,6 +61,18 @@ class Wipe(Task):
         self.stain_family = variant
         self.dirt0 = self._stains(variant)
         self.dirt = self.dirt0.copy()
+
+    @property
+    def board_mid_z_m(self) -> float:
+        return (self.board_z_m[0] + self.board_z_m[1]) / 2
+
+    def face_x(self, z_m) -> np.ndarray | float:
+        """World x of the board's face at height z (leaning away from the robot for lean > 0)."""
+        return self.board_x + (np.asarray(z_m) - self.board_mid_z_m) * np.tan(self.lean_rad)
+
+    def face_normal_world(self) -> np.ndarray:
+        """Unit normal of the face, pointing into the board (away from the robot)."""
+        return np.array([np.cos(self.lean_rad), 0.0, -np.sin(self.lean_rad)])
 
     # ---- board grid: cell (i, j) covers y ∈ y0 + [i, i+1]·CELL, z ∈ z0 + [j, j+1]·CELL
     @property
@@ -118,6 +137,7 @@ class Wipe(Task):
         ex, ey = self.eraser_xy0
         hx, hy, hz = self.eraser_half_m
         m = self.eraser_mass_kg
+        centre = np.array([bx, 0.0, self.board_mid_z_m]) + 0.01 * self.face_normal_world()
         i = [m * (b * b + c * c) / 3 for a, b, c in ((hx, hy, hz), (hy, hx, hz), (hz, hx, hy))]
         # visual stain cells (no collision), only where there is dirt; alpha follows the dirt left
         vis = []
@@ -128,13 +148,13 @@ class Wipe(Task):
                 if self.dirt0[a : a + k, b : b + k].any():
                     cy, cz = ys[a : a + k].mean(), zs[b : b + k].mean()
                     vis.append(
-                        f'<geom name="stain_{a}_{b}" type="box" pos="{bx - 0.0006:.4f} {cy:.4f} {cz:.4f}" '
-                        f'size="0.0005 {VIS_CELL_M / 2} {VIS_CELL_M / 2}" contype="0" conaffinity="0" '
-                        f'rgba="0.15 0.15 0.45 1"/>'
+                        f'<geom name="stain_{a}_{b}" type="box" pos="{self.face_x(cz) - 0.0006:.4f} {cy:.4f} {cz:.4f}" '
+                        f'size="0.0005 {VIS_CELL_M / 2} {VIS_CELL_M / 2}" euler="0 {self.lean_rad:.6f} 0" contype="0" '
+                        f'conaffinity="0" rgba="0.15 0.15 0.45 1"/>'
                     )
         self._vis_cells = [(v.split('"')[1]) for v in vis]
         return f"""
-    <geom name="board" type="box" pos="{bx + 0.01} {(y0 + y1) / 2} {(z0 + z1) / 2}" size="0.01 {(y1 - y0) / 2} {(z1 - z0) / 2}" {WORLD_GEOM} friction="0.3 0.005 0.0001" rgba="0.97 0.97 0.97 1"/>
+    <geom name="board" type="box" pos="{centre[0]:.5f} {(y0 + y1) / 2} {centre[2]:.5f}" euler="0 {self.lean_rad:.6f} 0" size="0.01 {(y1 - y0) / 2} {(z1 - z0) / 2}" {WORLD_GEOM} friction="0.3 0.005 0.0001" rgba="0.97 0.97 0.97 1"/>
     <geom name="board_stand" type="box" pos="{bx + 0.06} 0 0.225" size="0.04 0.3 0.225" {WORLD_GEOM} rgba="0.4 0.4 0.45 1"/>
     <geom name="side_table" type="box" pos="{ex + 0.1} {ey} {self.table_top_m / 2}" size="0.2 0.18 {self.table_top_m / 2}" {WORLD_GEOM} rgba="0.55 0.4 0.25 1"/>
     <body name="eraser" pos="{ex} {ey} {self.table_top_m + hz + 0.001}">
@@ -152,6 +172,7 @@ class Wipe(Task):
         self.board_geom = m.geom("board").id
         self.vis_ids = [(m.geom(n).id, n) for n in self._vis_cells]
         self.dirt = self.dirt0.copy()
+        self.excess_s, self.marked, self.max_fn_n, self.fn_now_n = 0.0, False, 0.0, 0.0
         self._corner_signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=float)
 
     def eraser_pos(self) -> np.ndarray:
@@ -170,13 +191,22 @@ class Wipe(Task):
         g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
         e = self.eraser_geoms[0]
         sel = np.flatnonzero(((g1 == e) & (g2 == self.board_geom)) | ((g2 == e) & (g1 == self.board_geom)))
+        self.fn_now_n = 0.0
         if not len(sel):
+            self.excess_s = 0.0
             return
         f6 = np.zeros(6)
         fn = 0.0
         for i in sel:
             mujoco.mj_contactForce(m, d, int(i), f6)
             fn += f6[0]
+        self.max_fn_n = max(self.max_fn_n, fn)
+        self.fn_now_n = fn
+        self.excess_s = self.excess_s + 1.0 / sim.control_hz if fn > self.max_normal_force_n else 0.0
+        if self.excess_s >= self.excess_limit_s:
+            self.marked = True
+        if fn > self.max_normal_force_n:
+            return
         vel = np.zeros(6)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self.eraser_body, vel, 0)
         v_slide = float(np.hypot(vel[4], vel[5]))  # world y, z (the board plane)
@@ -186,7 +216,8 @@ class Wipe(Task):
         # (MuJoCo's box–box contact points can all lie on one edge when the eraser tilts a little)
         rot = d.xmat[self.eraser_body].reshape(3, 3)
         corners = d.xpos[self.eraser_body] + (self._corner_signs * self.eraser_half_m) @ rot.T
-        near = corners[corners[:, 0] > self.board_x - 0.008]
+        depth = (corners - np.array([self.board_x, 0.0, self.board_mid_z_m])) @ self.face_normal_world()
+        near = corners[depth > -0.008]
         pts = near if len(near) >= 2 else d.contact.pos[sel]
         pad = 0.003
         y_lo, y_hi = pts[:, 1].min() - pad, pts[:, 1].max() + pad
@@ -216,11 +247,16 @@ class Wipe(Task):
             [
                 self.reach_x_m[0] < p_b[0] < self.reach_x_m[1] and abs(p_b[1]) < self.reach_y_m and speed < 0.05,
                 held and bottom > self.table_top_m + self.lifted_m,
-                self.cleaned_fraction() >= self.clean_goal,
+                self.cleaned_fraction() >= self.clean_goal and not self.marked,
                 resting and home and not any_finger_touch(sim, self.eraser_geoms),
                 resting and home and np.linalg.norm(ee - p) > self.leave_dist_m,
             ]
         )
 
     def metrics(self) -> dict:
-        return {"cleaned_fraction": self.cleaned_fraction(), "stain_family": self.stain_family}
+        return {
+            "cleaned_fraction": self.cleaned_fraction(),
+            "stain_family": self.stain_family,
+            "board_marked": bool(self.marked),
+            "max_normal_force_n": float(self.max_fn_n),
+        }
