@@ -75,6 +75,11 @@ def _rollout(args: argparse.Namespace) -> int:
 
     from fwbc.runtime.episode import rollout
 
+    if args.replay:
+        return _replay(args)
+    missing = [f"--{k}" for k in ("policy", "task", "seed") if getattr(args, k) is None]
+    if missing:
+        raise ValueError(f"rollout needs {', '.join(missing)} (or --replay DIR --episode N)")
     res = rollout(
         args.policy,
         args.task,
@@ -105,6 +110,26 @@ def _rollout(args: argparse.Namespace) -> int:
     )
     print(json.dumps({k: res[k] for k in keys}))
     return 0
+
+
+def _bench_operator(args: argparse.Namespace) -> int:
+    from fwbc.eval.operator_bench import parse_seeds, run_bench, table
+
+    rows = run_bench(
+        args.variants.split(","), args.tasks.split(","), parse_seeds(args.seeds), args.json, progress=not args.quiet
+    )
+    print(table(rows))
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    import json
+
+    from fwbc.runtime.episode import replay_episode
+
+    res = replay_episode(args.replay, args.episode, args.out)
+    print(json.dumps(res))
+    return 0 if res["same_stage_timeline"] else 1
 
 
 def _read_api_key(path: str | None) -> str | None:
@@ -362,9 +387,13 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=_collect)
 
     ro = sub.add_parser("rollout", help="one closed-loop episode of a policy on a task; prints one JSON line")
-    ro.add_argument("--policy", required=True, help="shipped name (tiny_none, …), checkpoint folder, or ws://HOST:PORT")
-    ro.add_argument("--task", required=True, choices=["door", "door_no_closer", "wipe", "pick_place"])
-    ro.add_argument("--seed", type=int, required=True)
+    ro.add_argument("--policy", help="shipped name (tiny_none, …), checkpoint folder, or ws://HOST:PORT")
+    ro.add_argument("--task", choices=["door", "door_no_closer", "wipe", "pick_place"])
+    ro.add_argument("--seed", type=int)
+    ro.add_argument(
+        "--replay", default=None, help="a `fwbc collect` folder: replay --episode's recorded actions (same seed)"
+    )
+    ro.add_argument("--episode", type=int, default=0, help="with --replay: the episode index")
     ro.add_argument("--out", required=True)
     ro.add_argument("--compensation", default="off", choices=["off", "on", "gt"])
     ro.add_argument("--latency-ms", type=float, default=None, help="inference latency in sim time (default: measured)")
@@ -376,6 +405,15 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--fault", default="", help="inject faults, e.g. torque_dropout,policy_stall_200 (docs/runtime.md)")
     ro.add_argument("--quiet", action="store_true", help="no progress bar")
     ro.set_defaults(func=_rollout)
+
+    b = sub.add_parser("bench", help="benchmarks with their own CLI").add_subparsers(dest="bench_cmd", required=True)
+    bo = b.add_parser("operator", help="the scripted operator's variants: do the tasks need force and support?")
+    bo.add_argument("--variants", default="full,no_force,no_support,bc,hold")
+    bo.add_argument("--tasks", default="door,door_no_closer,wipe,wipe_ood")
+    bo.add_argument("--seeds", default="20000-20049", help="A-B (inclusive) or a,b,c")
+    bo.add_argument("--json", required=True, help="records out (a .jsonl beside it makes the run resumable)")
+    bo.add_argument("--quiet", action="store_true")
+    bo.set_defaults(func=_bench_operator)
 
     sv = sub.add_parser("serve", help="serve a policy over openpi's websocket protocol (docs/serving.md)")
     sv.add_argument("--policy", required=True, help="shipped name or checkpoint folder")

@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -76,6 +76,8 @@ class EpisodeSummary:
     metrics: dict
     stream: str
     frames: str
+    stage_times_s: list = field(default_factory=list)  # when each completed stage was reached (s)
+    variant: str = ""  # the task variant it ran with (replay needs it)
 
 
 def body_height_m(leg_q: np.ndarray, fig) -> float:

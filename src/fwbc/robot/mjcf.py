@@ -60,8 +60,8 @@ class ServoGains:
     wheel_kv_nms_per_rad: float = 3.0
     steer_kp_nm_per_rad: float = 60.0
     steer_kd_nms_per_rad: float = 1.5
-    gripper_kp_n_per_m: float = 1500.0
-    gripper_kd_ns_per_m: float = 20.0
+    gripper_kp_n_per_m: float = 4000.0  # ≈ 45 N squeeze on a 22 mm bar: enough to press a lever it holds
+    gripper_kd_ns_per_m: float = 40.0
 
 
 def _inertial(mass: float, size: tuple[float, float, float], pos=(0.0, 0.0, 0.0)) -> str:

@@ -60,6 +60,7 @@ def run_episode(
     wbc_config: WBCConfig | None = None,
     replay: np.ndarray | None = None,
     replay_ticks: int | None = None,
+    log: bool = True,
 ) -> EpisodeSummary:
     """One scripted-operator episode, written as `stream/ep_N.parquet` + `frames/ep_N.npz`.
     With an `estimator` its live estimate is logged too (stream `tau_ext_hat`, frames
@@ -79,11 +80,15 @@ def run_episode(
         estimator = chain.est if estimator is None else estimator
     stem = f"ep_{episode:06d}"
     out_dir = Path(out_dir)
-    log = EpisodeLog(
-        out_dir / "stream" / f"{stem}.parquet",
-        out_dir / "frames" / f"{stem}.npz",
-        episode,
-        getattr(task, "payload_kg", 0.0),
+    log = (
+        EpisodeLog(
+            out_dir / "stream" / f"{stem}.parquet",
+            out_dir / "frames" / f"{stem}.npz",
+            episode,
+            getattr(task, "payload_kg", 0.0),
+        )
+        if log
+        else None
     )
     cams = Cameras(sim.model, image_px) if cameras else None
     if replay is not None:
@@ -104,7 +109,7 @@ def run_episode(
         compensation=compensation,
         cameras=cams,
         frames=True,
-        subscribers=[log],
+        subscribers=[log] if log else [],
     )
     loop.reset(s)
     try:
@@ -123,8 +128,10 @@ def run_episode(
         n_frames=res.n_frames,
         fell=res.fell,
         metrics=_metrics(task),
-        stream=str(log.stream_path.relative_to(out_dir)),
-        frames=str(log.frames_path.relative_to(out_dir)),
+        stream=str(log.stream_path.relative_to(out_dir)) if log else "",
+        frames=str(log.frames_path.relative_to(out_dir)) if log else "",
+        stage_times_s=[round(t, 3) for t in res.stage_times_s],
+        variant=variant,
     )
 
 
@@ -286,3 +293,42 @@ def rollout(
     if profile:
         summary["timing"] = {k: np.array(v) for k, v in loop.timing.items()}
     return summary
+
+
+def replay_episode(dataset_dir, episode: int, out_dir) -> dict:
+    """Re-execute a collected episode's recorded 15 Hz actions on its seed (`fwbc rollout --replay`),
+    with the compensation it was collected with (the demonstrator's support); the sim is
+    deterministic, so the stage timeline must come out the same."""
+    from fwbc.data.collect import read_manifest
+
+    rows = {r["episode"]: r for r in read_manifest(Path(dataset_dir))}
+    if episode not in rows:
+        raise ValueError(f"{dataset_dir}: no finished episode {episode} (have {len(rows)})")
+    row = rows[episode]
+    frames_path = Path(dataset_dir) / row["frames"]
+    with np.load(frames_path) as f:
+        if "action" not in f:
+            raise ValueError(f"{frames_path}: no recorded actions")
+        actions = f["action"]
+    r = run_episode(
+        row["task"],
+        episode,
+        row["seed"],
+        Path(out_dir),
+        cameras=False,
+        variant=row.get("variant", ""),
+        replay=actions,
+        replay_ticks=row["n_ticks"],
+    )
+    recorded = row.get("stage_times_s", [])
+    return {
+        "task": row["task"],
+        "seed": row["seed"],
+        "episode": episode,
+        "recorded_stage": row["stage"],
+        "replayed_stage": r.stage,
+        "recorded_stage_times_s": recorded,
+        "replayed_stage_times_s": r.stage_times_s,
+        "same_stage_timeline": r.stage == row["stage"] and r.stage_times_s == recorded,
+        "stream": str(Path(out_dir) / r.stream),
+    }

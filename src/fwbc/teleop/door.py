@@ -1,5 +1,7 @@
-"""Scripted operator for door opening: approach, grasp the lever, press it, push the door open by
-the handle, let go, tuck the arm and drive through (the body keeps the door open)."""
+"""Scripted operator for door opening: approach, grasp the lever, press it (a force intent: the
+lever spring needs ≈ 35 N), push the door open by the handle while the base advances into the
+doorway (the arm holds the door past 1.2 rad against the closer), let go, tuck the arm and drive
+through (the body keeps the door open)."""
 
 from __future__ import annotations
 
@@ -36,9 +38,12 @@ class DoorOperator(Operator):
     grasp_offset_m = 0.02  # E ahead of the bar axis (bar centred in the pads)
     standoff_m = 0.56
     press_rad = 0.55
-    release_door_rad = 0.58
+    press_force_n = 30.0  # along the lever's travel, on top of the pose target
+    open_door_rad = 1.28  # the hand leads the door towards this angle
+    release_door_rad = 1.2
     push_force_n = 45.0
     cross_y_m = -0.14
+    doorway_x_m = 0.15  # how far past the wall plane the base goes while the arm holds the door
 
     def _ee(self, sim, door: float, lever: float, back_m: float = 0.0):
         """E pose target in B for holding the handle at the given door and lever angles."""
@@ -78,22 +83,34 @@ class DoorOperator(Operator):
                 self.goto("press", t)
             return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, phase="touch")
         if st == "press":
-            lever = self.press_rad * min(1.0, self.elapsed(t) / 1.0)
+            a = min(1.0, self.elapsed(t) / 1.0)
+            lever = self.press_rad * a
             pos, quat, _ = self._ee(sim, 0.0, lever)
+            travel_w = rot_z(0.0) @ np.array([0.0, -np.sin(lever), -np.cos(lever)])  # the bar tip's motion
+            force = self.press_force_n * a * (base_pose(sim)[1].T @ travel_w)
             if self.elapsed(t) > 1.3 and not task.latched():
                 self.goto("push", t)
             elif self.elapsed(t) > 4.0:  # the latch did not release: press again
                 self.goto("close", t)
-            return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, phase="transition")
+            return self.output(
+                sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, force_b=force, phase="transition"
+            )
         if st == "push":
             door_now = task.door_angle()
-            door_cmd = min(door_now + 0.12, self.release_door_rad + 0.05)
+            door_cmd = min(door_now + 0.12, self.open_door_rad)
             pos, quat, normal_b = self._ee(sim, door_cmd, self.press_rad)
             g = task.handle_point_world(self.grasp_along_bar_m, self.press_rad, door_now)
-            u, _ = self.drive_to(sim, np.array([min(g[0] - self.standoff_m, task.wall_x - 0.2), g[1]]), 0.0, gain=1.0)
+            goal = np.array([min(g[0] - self.standoff_m, task.wall_x + self.doorway_x_m), g[1]])
+            if door_now > 0.6:  # the leaf has cleared the opening: line up with the doorway
+                goal[1] = self.cross_y_m
+            u, _ = self.drive_to(sim, goal, 0.0, gain=1.0)
+            travel_w = rot_z(door_now) @ np.array([0.0, -np.sin(self.press_rad), -np.cos(self.press_rad)])
             force = self.push_force_n * min(1.0, self.elapsed(t) / 0.5) * normal_b
+            force = force + self.press_force_n * (base_pose(sim)[1].T @ travel_w)  # keep the lever down
             if door_now > self.release_door_rad:
                 self.goto("release", t)
+            elif task.latched():  # the lever came up before the door left the stop: press again
+                self.goto("press", t)
             return self.output(
                 sim, s, u, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, force_b=force, phase="contact-hold"
             )

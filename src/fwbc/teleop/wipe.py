@@ -1,10 +1,17 @@
 """Scripted operator for whiteboard wiping: pick the eraser, wipe each stain region in a raster
-with a normal force command (and a tangential one against friction), put the eraser back."""
+with a normal force command (and a tangential one against friction), put the eraser back.
+
+Like a teleoperator it knows the board only as the cameras show it — at its nominal distance, upright
+(`Wipe.nominal_board_x_m`; the true one is ±5 cm and ±5° off) — and finds the surface by feel: it
+advances until it feels contact, then adjusts the hand's depth at 15 Hz until the felt normal force
+(`Wipe.fn_felt_n`, the haptic channel) equals its force intent. Without the force intent
+(`force=False`) it has neither the press nor the feel: the hand goes to the nominal surface."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from fwbc.runtime.spec import POLICY_HZ
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
 from fwbc.sim.tasks.base import base_pose
 from fwbc.sim.tasks.wipe import Wipe
@@ -22,12 +29,16 @@ class WipeOperator(Operator):
     stroke_speed_mps = 0.15
     stroke_step_m = 0.035
     max_passes = 2
+    seek_speed_mps = 0.02  # advance while no contact is felt
+    depth_gain_m_per_ns = 0.0025  # depth change per N of force error per s
+    depth_limit_m = 0.08
 
     def __init__(self, task, wbc, force: bool = True):
         super().__init__(task, wbc, force)
         self.passes = 0
         self.box_i = 0
         self.path: list[np.ndarray] = []
+        self.depth_m = 0.0  # hand depth past the nominal surface, found by feel
 
     def _raster(self, box) -> list[np.ndarray]:
         y0, y1, z0, z1 = box
@@ -40,6 +51,19 @@ class WipeOperator(Operator):
             pts += [np.array([a, z]), np.array([b, z])]
         return pts
 
+    def _feel(self, force_target_n: float) -> None:
+        """One frame of finding the surface by feel (no feel without the force intent)."""
+        dt = 1.0 / POLICY_HZ
+        if not self.force:
+            self.depth_m = min(self.depth_m + self.seek_speed_mps * dt, 0.0)  # to the nominal surface
+            return
+        felt = self.task.fn_felt_n
+        if felt < 2.0:
+            step = self.seek_speed_mps * dt
+        else:
+            step = float(np.clip(self.depth_gain_m_per_ns * (force_target_n - felt) * dt, -0.06 * dt, 0.06 * dt))
+        self.depth_m = float(np.clip(self.depth_m + step, -self.depth_limit_m, self.depth_limit_m))
+
     def act(self, t, s, sim) -> OperatorAction:
         task: Wipe = self.task
         zero = np.zeros(3)
@@ -50,11 +74,11 @@ class WipeOperator(Operator):
         pick_base = np.array([ex - self.standoff_m, ey])
         inset = task.eraser_half_m[0] - self.grasp_offset_m  # E behind the eraser's front face
 
-        def contact_x(z):  # E x with the eraser face on the (leaning) board at height z
-            return float(task.face_x(z)) - inset
+        def contact_x(z):  # E x with the eraser face on the nominal board
+            return task.nominal_board_x_m - inset
 
-        n_b = base_pose(sim)[1].T @ task.face_normal_world()  # into the board, in B
-        lean_q = np.array([np.cos(task.lean_rad / 2), 0.0, np.sin(task.lean_rad / 2), 0.0])  # eraser flat on it
+        n_b = base_pose(sim)[1].T @ np.array([1.0, 0.0, 0.0])  # into the nominal board, in B
+        lean_q = None  # upright, as the nominal board
         boxes = task.stain_boxes()
         if st == "start":
             self.goto("approach", t)
@@ -117,8 +141,11 @@ class WipeOperator(Operator):
         if st == "press":
             y, z = self.path[0]
             a = min(1.0, self.elapsed(t) / 1.0)
-            x = contact_x(z) - 0.06 * (1 - a)
-            f = self.normal_force_n * a * n_b if a > 0.8 else zero
+            if self.elapsed(t) < 1e-9:
+                self.depth_m = -0.06
+            self._feel(a * self.normal_force_n)
+            x = contact_x(z) + self.depth_m
+            f = self.normal_force_n * n_b if self.task.fn_felt_n > 2.0 else zero  # press once it touches
             if self.elapsed(t) > 1.3:
                 self.seg_start = t
                 self.goto("wipe", t)
@@ -141,6 +168,7 @@ class WipeOperator(Operator):
             y, z = p0 + a * seg
             direction_b = np.array([0.0, seg[0], seg[1]]) / length
             f = self.normal_force_n * n_b + self.friction_ff * self.normal_force_n * direction_b
+            self._feel(self.normal_force_n)
             if a >= 1.0:
                 self.path.pop(0)
                 self.goto("wipe", t)
@@ -150,7 +178,7 @@ class WipeOperator(Operator):
                 sim,
                 s,
                 zero,
-                ee_pos_b=self.ee_world_to_body(sim, [contact_x(z), y, z]),
+                ee_pos_b=self.ee_world_to_body(sim, [contact_x(z) + self.depth_m, y, z]),
                 ee_quat_b=lean_q,
                 gripper=CLOSED,
                 force_b=f,
@@ -174,7 +202,7 @@ class WipeOperator(Operator):
                 sim,
                 s,
                 zero,
-                ee_pos_b=self.ee_world_to_body(sim, [contact_x(zc) - 0.08 * a, y, zc]),
+                ee_pos_b=self.ee_world_to_body(sim, [contact_x(zc) + self.depth_m - 0.08 * a, y, zc]),
                 ee_quat_b=lean_q,
                 gripper=CLOSED,
                 phase="release",

@@ -3,10 +3,12 @@
 A push door in a wall. The hinge has a preloaded closer (joint stiffness with a negative
 `springref`: ≈ 40–55 N at the handle over the opening range) and, like a hydraulic closer's
 back-check, damping that acts only while the door closes. The door stop is the hinge's lower
-limit (θ = 0). A lever handle (spring-returned) must be pressed past `latch_release_rad` to
-release the latch, an equality constraint that holds the hinge at 0 while active; it re-engages
+limit (θ = 0). The closer's stiffness is drawn per episode (±15 %). A lever handle, spring-returned
+hard enough that the latch needs ≈ 35 N at the grasp (`lever_k_nm_per_rad`), must be pressed past
+`latch_release_rad` to release the latch, an equality constraint that holds the hinge at 0 while active; it re-engages
 when the door is back at the stop with the handle up. `door_no_closer` has no spring and no
-back-check.
+back-check. The Push stage needs the door held open past `push_angle_rad` (1.2 rad), which the arm
+can reach only while the base advances into the doorway under the closer's load.
 """
 
 from __future__ import annotations
@@ -32,14 +34,17 @@ class Door(Task):
     handle_bar_m = 0.12
     handle_standoff_m = 0.05  # pivot in front of the leaf face
     # closer: τ = −k (θ − θ_ref); back-check damping while closing
-    closer_k_nm_per_rad = 12.0
+    closer_k_nm_per_rad = 12.0  # nominal; × U(1 ± closer_k_spread) per episode
+    closer_k_spread = 0.15
+    lever_k_nm_per_rad = 3.5
+    lever_ref_rad = -0.15
     closer_ref_rad = -2.6
     backcheck_nms = 120.0
     # stage thresholds (docs/tasks.md)
     approach_dist_m = 0.70  # base centre to the wall plane
     approach_y_m = 0.25
     latch_release_rad = 0.35
-    push_angle_rad = 0.5
+    push_angle_rad = 1.15
     cross_margin_m = 0.45  # base centre beyond the wall's far face
     closer = True
 
@@ -48,6 +53,7 @@ class Door(Task):
         r = self.rng
         self.wall_x = 1.60 + float(r.uniform(-0.05, 0.05))
         self.hinge_xy = np.array([self.wall_x + self.wall_thickness_m * 0.75, 0.45])
+        self.closer_k = self.closer_k_nm_per_rad * float(r.uniform(1 - self.closer_k_spread, 1 + self.closer_k_spread))
 
     def world_xml(self) -> str:
         wx, t = self.wall_x, self.wall_thickness_m
@@ -56,7 +62,7 @@ class Door(Task):
         hx, hy = self.hinge_xy
         ixx = lm * (lw**2 + 1.3**2) / 12
         izz = lm * lw**2 / 12
-        k = self.closer_k_nm_per_rad if self.closer else 0.0
+        k = self.closer_k if self.closer else 0.0
         ref = self.closer_ref_rad if self.closer else 0.0
         piv_y = -lw + self.handle_pivot_from_edge_m
         piv_x = -0.015 - self.handle_standoff_m
@@ -70,7 +76,7 @@ class Door(Task):
       <geom name="door_leaf" type="box" pos="0 {-lw / 2 - 0.01} 0.70" size="0.015 {lw / 2} 0.65" {WORLD_GEOM} rgba="0.6 0.45 0.3 1"/>
       <geom name="handle_rose" type="cylinder" pos="{piv_x / 2 - 0.0075} {piv_y} {self.handle_height_m}" size="0.02 {abs(piv_x) / 2 - 0.0075}" euler="0 1.5708 0" contype="0" conaffinity="0" rgba="0.7 0.7 0.7 1"/>
       <body name="handle" pos="{piv_x} {piv_y} {self.handle_height_m}">
-        <joint name="handle_lever" type="hinge" axis="-1 0 0" range="0 0.7" stiffness="2.0" springref="-0.15" damping="0.05"/>
+        <joint name="handle_lever" type="hinge" axis="-1 0 0" range="0 0.7" stiffness="{self.lever_k_nm_per_rad}" springref="{self.lever_ref_rad}" damping="0.05"/>
         <inertial pos="0 {bar / 2} 0" mass="0.2" diaginertia="0.0003 0.00002 0.0003"/>
         <geom name="handle_bar" type="capsule" fromto="0 0 0 0 {bar} 0" size="0.011" {WORLD_GEOM} friction="1.2 0.02 0.001" rgba="0.75 0.75 0.78 1"/>
       </body>
@@ -149,7 +155,7 @@ class Door(Task):
         )
 
     def metrics(self) -> dict:
-        return {"door_angle_rad": self.door_angle()}
+        return {"door_angle_rad": self.door_angle(), "closer_k_nm_per_rad": self.closer_k if self.closer else 0.0}
 
 
 class DoorNoCloser(Door):

@@ -27,7 +27,7 @@ class Wipe(Task):
     name = "wipe"
     text = "pick up the eraser, wipe the stains off the whiteboard, and put the eraser back"
     stage_names = ("Approach", "Pick", "Wiping", "Place", "Leave")
-    max_seconds = 60.0
+    max_seconds = 75.0
     board_y_m = (-0.45, 0.45)
     board_z_m = (0.45, 1.00)
     table_top_m = 0.40
@@ -37,6 +37,8 @@ class Wipe(Task):
     min_normal_force_n = 8.0
     max_normal_force_n = 35.0
     excess_limit_s = 1.0
+    nominal_board_x_m = 1.25  # what the operator assumes (the cameras cannot resolve the ±5 cm)
+    force_filter_s = 0.1  # time constant of `fn_felt_n`, the force a teleoperator feels (haptics)
     board_lean_rad = np.radians(5.0)  # ± per episode, about the board's horizontal (world y) axis
     min_slide_speed_mps = 0.02
     clean_goal = 0.85  # cleaned fraction for the Wiping stage
@@ -50,7 +52,7 @@ class Wipe(Task):
     def __init__(self, params):
         super().__init__(params)
         r = self.rng
-        self.board_x = 1.25 + float(r.uniform(-0.05, 0.05))  # the face at the board's mid height
+        self.board_x = self.nominal_board_x_m + float(r.uniform(-0.05, 0.05))  # the face at the board's mid height
         self.lean_rad = float(r.uniform(-self.board_lean_rad, self.board_lean_rad))
         self.eraser_xy0 = np.array([self.board_x - 0.42 + r.uniform(-0.02, 0.02), 0.72 + r.uniform(-0.03, 0.03)])
         variant = params.variant or "id"
@@ -172,7 +174,7 @@ class Wipe(Task):
         self.board_geom = m.geom("board").id
         self.vis_ids = [(m.geom(n).id, n) for n in self._vis_cells]
         self.dirt = self.dirt0.copy()
-        self.excess_s, self.marked, self.max_fn_n, self.fn_now_n = 0.0, False, 0.0, 0.0
+        self.excess_s, self.marked, self.max_fn_n, self.fn_now_n, self.fn_felt_n = 0.0, False, 0.0, 0.0, 0.0
         self._corner_signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=float)
 
     def eraser_pos(self) -> np.ndarray:
@@ -184,14 +186,21 @@ class Wipe(Task):
     def step_physics(self, sim) -> None:
         import mujoco
 
+        self._step_contact(sim)
+        a = 1.0 / (sim.control_hz * self.force_filter_s)
+        self.fn_felt_n += a * (self.fn_now_n - self.fn_felt_n)
+
+    def _step_contact(self, sim) -> None:
+        import mujoco
+
         d, m = sim.data, sim.model
         n = d.ncon
+        self.fn_now_n = 0.0
         if not n:
             return
         g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
         e = self.eraser_geoms[0]
         sel = np.flatnonzero(((g1 == e) & (g2 == self.board_geom)) | ((g2 == e) & (g1 == self.board_geom)))
-        self.fn_now_n = 0.0
         if not len(sel):
             self.excess_s = 0.0
             return

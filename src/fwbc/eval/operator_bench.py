@@ -1,0 +1,136 @@
+"""`fwbc bench operator`: the scripted operator's rows of the stage-success table (docs/tasks.md).
+
+Each variant removes one ingredient from the demonstrator, with no learning involved, so the rows
+show what the tasks need before any policy is trained (and are the upper bounds a learned policy is
+compared to):
+
+- full: force intent in the action + the demonstrator's body support (how the dataset is collected);
+- no_force: the force intent (and the feel that regulates it) dropped from the action;
+- no_support: u_nom straight to the WBC, no body support, no compensation;
+- bc: as no_support but with the shipped compensation chain fed by live HSR-Force estimates;
+- hold: as no_support but with the WBC's odometry velocity hold (a non-force baseline).
+
+One record per trial (variant, task, seed, stage reached, per-stage flags, fell, seconds, metrics),
+appended to a resumable JSONL log as it finishes; the JSON output holds them all.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from fwbc.control.wbc import WBCConfig
+from fwbc.eval.trials import TrialLog
+from fwbc.sim.tasks.base import N_STAGES
+
+VARIANTS: dict[str, dict] = {
+    "full": {"force": True, "compensation": "support"},
+    "no_force": {"force": False, "compensation": "support"},
+    "no_support": {"force": True, "compensation": "off"},
+    "bc": {"force": True, "compensation": "on"},
+    "hold": {"force": True, "compensation": "off", "wbc_config": WBCConfig(odometry_hold_ki_per_s=4.0)},
+}
+# bench task name → (runtime task, variant)
+BENCH_TASKS: dict[str, tuple[str, str]] = {
+    "door": ("door", ""),
+    "door_no_closer": ("door_no_closer", ""),
+    "wipe": ("wipe", "id"),
+    "wipe_ood": ("wipe", "ood"),
+    "pick_place": ("pick_place", ""),
+}
+
+
+def parse_seeds(spec: str) -> list[int]:
+    """'A-B' (inclusive) or 'a,b,c'."""
+    spec = spec.strip()
+    if "-" in spec and "," not in spec:
+        a, b = (int(x) for x in spec.split("-", 1))
+        if b < a:
+            raise ValueError(f"--seeds {spec}: the range is empty")
+        return list(range(a, b + 1))
+    return [int(x) for x in spec.split(",") if x]
+
+
+def run_trial(variant: str, task: str, seed: int) -> dict:
+    from fwbc.runtime.episode import run_episode
+
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; choose from {', '.join(VARIANTS)}")
+    if task not in BENCH_TASKS:
+        raise ValueError(f"unknown bench task {task!r}; choose from {', '.join(BENCH_TASKS)}")
+    name, task_variant = BENCH_TASKS[task]
+    with tempfile.TemporaryDirectory() as tmp:
+        r = run_episode(name, 0, seed, Path(tmp), cameras=False, variant=task_variant, log=False, **VARIANTS[variant])
+    return {
+        "variant": variant,
+        "task": task,
+        "seed": seed,
+        "stage": r.stage,
+        "stages": [r.stage > k for k in range(N_STAGES)],
+        "success": r.stage == N_STAGES,
+        "fell": r.fell,
+        "seconds": r.seconds,
+        "stage_times_s": r.stage_times_s,
+        "metrics": r.metrics,
+    }
+
+
+def run_bench(
+    variants: list[str], tasks: list[str], seeds: list[int], json_out: str | os.PathLike, progress: bool = True
+) -> list[dict]:
+    """All trials, seed-major (every variant sees the same seeds first), resumable from
+    `<json_out>.jsonl`; writes the JSON list of records to `json_out`."""
+    for v in variants:
+        if v not in VARIANTS:
+            raise ValueError(f"unknown variant {v!r}; choose from {', '.join(VARIANTS)}")
+    for t in tasks:
+        if t not in BENCH_TASKS:
+            raise ValueError(f"unknown bench task {t!r}; choose from {', '.join(BENCH_TASKS)}")
+    out = Path(json_out)
+    log = TrialLog(out.with_name(out.name + ".jsonl"), key=lambda r: (r["variant"], r["task"], r["seed"]))
+    todo = [(v, t, s) for s in seeds for t in tasks for v in variants if (v, t, s) not in log]
+    for v, t, s in tqdm(todo, desc="bench operator", unit="trial", disable=not progress):
+        log.append(run_trial(v, t, s))
+    rows = [log.done[(v, t, s)] for s in seeds for t in tasks for v in variants]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rows, indent=1))
+    return rows
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate k/n."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def table(rows: list[dict]) -> str:
+    """Markdown: final-stage success (95 % CI) and per-stage rates per variant × task."""
+    keys = sorted({(r["task"], r["variant"]) for r in rows}, key=lambda x: (x[0], list(VARIANTS).index(x[1])))
+    lines = [
+        "| task | variant | n | success (95 % CI) | stage 1 | 2 | 3 | 4 | 5 | fell |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for task, variant in keys:
+        rs = [r for r in rows if r["task"] == task and r["variant"] == variant]
+        n = len(rs)
+        k = sum(r["success"] for r in rs)
+        lo, hi = wilson(k, n)
+        per = np.mean([r["stages"] for r in rs], axis=0)
+        fell = sum(r["fell"] for r in rs)
+        lines.append(
+            f"| {task} | {variant} | {n} | {k / n:.0%} ({lo:.0%}–{hi:.0%}) | "
+            + " | ".join(f"{p:.0%}" for p in per)
+            + f" | {fell} |"
+        )
+    return "\n".join(lines)
