@@ -41,9 +41,10 @@ class DoorOperator(Operator):
     press_force_n = 30.0  # along the lever's travel, on top of the pose target
     open_door_rad = 1.28  # the hand leads the door towards this angle
     release_door_rad = 1.2
-    push_force_n = 45.0
+    push_force_n = 55.0  # the closer needs ≈ 50–70 N at the handle past 1 rad
+    stall_s = 1.0  # no progress for this long while pushing: let go (a human would not force it)
     cross_y_m = -0.14
-    doorway_x_m = 0.15  # how far past the wall plane the base goes while the arm holds the door
+    doorway_x_m = 0.1  # how far past the wall plane the base goes while the arm holds the door
 
     def _ee(self, sim, door: float, lever: float, back_m: float = 0.0):
         """E pose target in B for holding the handle at the given door and lever angles."""
@@ -107,7 +108,11 @@ class DoorOperator(Operator):
             travel_w = rot_z(door_now) @ np.array([0.0, -np.sin(self.press_rad), -np.cos(self.press_rad)])
             force = self.push_force_n * min(1.0, self.elapsed(t) / 0.5) * normal_b
             force = force + self.press_force_n * (base_pose(sim)[1].T @ travel_w)  # keep the lever down
-            if door_now > self.release_door_rad:
+            if not hasattr(self, "_best") or self.elapsed(t) < 1e-9:
+                self._best, self._t_best = door_now, t
+            if door_now > self._best + 0.02:
+                self._best, self._t_best = door_now, t
+            if door_now > self.release_door_rad or t - self._t_best > self.stall_s:
                 self.goto("release", t)
             elif task.latched():  # the lever came up before the door left the stop: press again
                 self.goto("press", t)
