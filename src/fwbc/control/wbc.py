@@ -47,6 +47,7 @@ class WBCConfig:
     # below the hold speed the modules park straight ahead after this long (as swerve firmware does);
     # a load along x then meets only the proportional wheel-velocity servos: the body creeps (docs/sim.md)
     steer_park_after_s: float = 0.5
+    steer_park_speed_mps: float = 0.002  # "commanded still": a positioning command above this is not
     yaw_rate_kp: float = 1.0
     yaw_rate_ki_per_s: float = 3.0
     yaw_integral_limit_rps: float = 1.0
@@ -202,7 +203,7 @@ class WBC:
         ilim = cfg.yaw_integral_limit_rps
         self._yaw_int = min(max(self._yaw_int + cfg.yaw_rate_ki_per_s * err * dt, -ilim), ilim)
         wz = uz + cfg.yaw_rate_kp * err + self._yaw_int
-        moving = math.hypot(ux, uy) + abs(wz) * self.half_track_m > cfg.steer_hold_speed_mps
+        moving = math.hypot(ux, uy) + abs(uz) * self.half_track_m > cfg.steer_park_speed_mps
         self._still_s = 0.0 if moving else self._still_s + dt
         if self._still_s > cfg.steer_park_after_s:  # parked straight: yaw corrections by wheel-speed difference
             self._steer_hold = [0.0] * 4

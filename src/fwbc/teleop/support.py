@@ -1,13 +1,16 @@
 """The demonstrator's body support: the `support` compensation mode (privileged, sim only).
 
-A skilled operator drives against the load so the body does not drift: while the arm is in contact
-it corrects the base command by what keeps the body moving as commanded, r = Kp e + Ki ∫e with
-e = u_nom − v (x, y of the true body velocity in B; the WBC's gyro PI already holds the yaw rate),
-bounded by ±`limit`; out of contact r decays to 0. r = u_exec − u_nom is what the learned
-compensation is trained to reproduce from the estimated load (docs/compensation.md). A feed-forward
-c·F with the textbook wheel-servo deficit c = R²/(4 k_v) is not used: rolling resistance and the
-steering state make the real creep smaller and variable, and a feed-forward that overshoots drives
-the body into the contact (measured on the wipe task, docs/tasks.md).
+A skilled operator drives against the load so the body does not lag or drift: while the base is
+driven (|u_nom| above `driving_mps`) and the arm bears a horizontal load above `load_on_n`,
+u_exec = u_nom + r with r = −c ⊙ [F_x, F_y, M_z/ℓ²] of the true body-frame load and
+c = R²/(4 k_v) — the speed deficit the proportional wheel-velocity servos develop under that load,
+with this episode's true gain k_v (randomised per episode, docs/sim.md) — bounded by ±`limit`;
+otherwise r decays to 0. While the base is commanded still the WBC parks the wheels and rolling
+resistance holds most of the load (the body creeps by mm, docs/tasks.md): a feed-forward there would
+drive the body into the contact. r = u_exec − u_nom is what the learned compensation is trained to
+reproduce; it depends on the load and on k_v, which the generator never sees, so it cannot be
+memorised as one constant. Feed-forward, not a velocity feedback: a PI on the true body velocity
+limit-cycles with the steering (measured: ±3 cm, ±0.2 m/s around a positioning goal).
 """
 
 from __future__ import annotations
@@ -18,31 +21,30 @@ from fwbc.compensation.chain import ChainOutput
 
 
 class BodySupport:
-    limit = np.array([0.15, 0.1, 0.0])
-    kp = 0.5
-    ki_per_s = 4.0
-    release_decay = 0.98  # per tick out of contact (≈ 0.25 s time constant)
+    limit = np.array([0.15, 0.1, 0.3])
+    load_on_n = 8.0
+    driving_mps = 0.02
+    release_decay = 0.98  # per tick when not supporting (≈ 0.25 s time constant)
 
     def __init__(self, sim, wbc):
-        self.dt = 1.0 / sim.control_hz
+        r = wbc.fig.legs.wheel_radius_m
+        self.gain_m_per_s_per_n = r**2 / (4 * sim.wheel_kv_nms_per_rad)
+        self.lever2_m2 = wbc.half_track_m**2
         self.reset()
 
     def reset(self) -> None:
-        self.integral = np.zeros(3)
+        self.r = np.zeros(3)
 
     def residual(self, u_nom: np.ndarray, gt) -> np.ndarray:
-        if not gt.contact:
-            self.integral *= self.release_decay
-            return self.integral.copy()
-        w, x, y, z = gt.base_quat_wxyz
-        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        c, s = np.cos(yaw), np.sin(yaw)
-        vx, vy = gt.base_vel[0], gt.base_vel[1]
-        v_b = np.array([c * vx + s * vy, -s * vx + c * vy, 0.0])
-        e = np.asarray(u_nom, float) - v_b
-        e[2] = 0.0
-        self.integral = np.clip(self.integral + self.ki_per_s * e * self.dt, -self.limit, self.limit)
-        return np.clip(self.kp * e + self.integral, -self.limit, self.limit)
+        f, m = gt.wrench_body[:3], gt.wrench_body[3:]
+        u = np.asarray(u_nom, float)
+        driving = float(np.hypot(u[0], u[1])) > self.driving_mps
+        if gt.contact and driving and float(np.hypot(f[0], f[1])) >= self.load_on_n:
+            r = -self.gain_m_per_s_per_n * np.array([f[0], f[1], m[2] / self.lever2_m2])
+            self.r = np.clip(r, -self.limit, self.limit)
+        else:
+            self.r = self.r * self.release_decay
+        return self.r.copy()
 
     def step(self, u_nom: np.ndarray, gt) -> ChainOutput:
         r = self.residual(u_nom, gt)

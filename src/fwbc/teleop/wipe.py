@@ -28,7 +28,8 @@ class WipeOperator(Operator):
     friction_ff = 0.3  # tangential force command = friction_ff × normal force, along the stroke
     stroke_speed_mps = 0.15
     stroke_step_m = 0.035
-    max_passes = 2
+    max_passes = 3
+    lateral_reach_m = 0.15  # wipe a region this far to the side without moving the base
     seek_speed_mps = 0.02  # advance while no contact is felt
     depth_gain_m_per_ns = 0.0025  # depth change per N of force error per s
     depth_limit_m = 0.08
@@ -39,6 +40,7 @@ class WipeOperator(Operator):
         self.box_i = 0
         self.path: list[np.ndarray] = []
         self.depth_m = 0.0  # hand depth past the nominal surface, found by feel
+        self.surface_m: float | None = None  # the depth where the surface was felt last
 
     def _raster(self, box) -> list[np.ndarray]:
         y0, y1, z0, z1 = box
@@ -134,19 +136,25 @@ class WipeOperator(Operator):
                 goal = np.array([pos[0], 0.25])
             u, dist = self.drive_to(sim, goal, 0.0)
             ee_b = np.array([self.board_reach_m - 0.08, 0.0, zc - float(base_pose(sim)[0][2])])
-            if dist < 0.015 and np.linalg.norm(sim.data.qvel[0:2]) < 0.03 and abs(pos[1] - yc) < 0.02:
+            # a region within the arm's lateral reach of where the base already stands: no base move
+            in_reach = abs(pos[0] - goal[0]) < 0.03 and abs(pos[1] - yc) < self.lateral_reach_m
+            if in_reach and np.linalg.norm(sim.data.qvel[0:2]) < 0.03 and (self.box_i or self.passes):
+                u, dist = zero, 0.0
+            if dist < 0.015 and np.linalg.norm(sim.data.qvel[0:2]) < 0.03 and (abs(pos[1] - yc) < 0.02 or in_reach):
                 self.path = self._raster(box)
+                # start the press 6 cm before the nominal surface, or 2 cm before where it was felt
+                self.depth_m = -0.06 if self.surface_m is None else self.surface_m - 0.02
                 self.goto("press", t)
             return self.output(sim, s, u, ee_pos_b=ee_b, gripper=CLOSED, phase="contact-hold")
         if st == "press":
             y, z = self.path[0]
             a = min(1.0, self.elapsed(t) / 1.0)
-            if self.elapsed(t) < 1e-9:
-                self.depth_m = -0.06
             self._feel(a * self.normal_force_n)
             x = contact_x(z) + self.depth_m
             f = self.normal_force_n * n_b if self.task.fn_felt_n > 2.0 else zero  # press once it touches
-            if self.elapsed(t) > 1.3:
+            # with a feel: press until the force is there (or 4 s); without one, for a fixed 1.3 s
+            felt_ok = self.force and self.task.fn_felt_n >= 0.7 * self.normal_force_n and self.elapsed(t) > 0.5
+            if felt_ok or self.elapsed(t) > (4.0 if self.force else 1.3):
                 self.seg_start = t
                 self.goto("wipe", t)
             touch = sim.ground_truth().contact
@@ -185,6 +193,8 @@ class WipeOperator(Operator):
                 phase="contact-hold",
             )
         if st == "lift_off":
+            if self.elapsed(t) < 1.0 / POLICY_HZ and self.force:
+                self.surface_m = self.depth_m
             box = boxes[self.box_i]
             zc = (box[2] + box[3]) / 2
             a = min(1.0, self.elapsed(t) / 0.6)
