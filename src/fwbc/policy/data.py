@@ -84,6 +84,26 @@ def split_episodes(n_episodes: int, heldout_fraction: float = 0.2) -> tuple[list
     return list(range(n_episodes - n_test)), list(range(n_episodes - n_test, n_episodes))
 
 
+NORMALISED_KEYS = ("observation.state", "action")  # images are not normalised (pi0.5: IDENTITY)
+
+
+def train_stats(meta, hf_dataset, train_episodes: list[int]) -> dict:
+    """Normalisation statistics of the normalised features over the *training* episodes only
+    (LeRobot's export computes them over every episode, held-out ones included). Other keys keep
+    LeRobot's statistics (they are not used for normalisation)."""
+    from lerobot.datasets.compute_stats import get_feature_stats
+
+    ep = np.asarray(hf_dataset["episode_index"]).reshape(-1)
+    sel = np.isin(ep, np.asarray(train_episodes))
+    if not sel.any():
+        raise PolicyDataError(f"no frames in training episodes {train_episodes[:5]}…")
+    stats = {k: dict(v) for k, v in meta.stats.items()}
+    for key in NORMALISED_KEYS:
+        col = np.stack([np.asarray(x, np.float64) for x in hf_dataset[key]])[sel]
+        stats[key] = get_feature_stats(col, axis=0, keepdims=False)
+    return stats
+
+
 class PolicyDataset(torch.utils.data.Dataset):
     """LeRobot frames with action chunks and both force histories (the estimated one unless
     `with_estimated=False`, for runs that do not use it)."""

@@ -28,7 +28,7 @@ from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
 from fwbc.policy.configuration_pi05_force import PI05ForceConfig, force_keys, tiny_config
-from fwbc.policy.data import PolicyDataset, split_episodes
+from fwbc.policy.data import PolicyDataset, split_episodes, train_stats
 
 ACTION_GROUPS = {"arm": list(range(0, 6)), "gripper": [6], "base": [7, 8, 9]}
 SHIPPED_DIR = Path(__file__).resolve().parent / "checkpoints"  # tiny_{none,estimated,gt}/
@@ -207,7 +207,7 @@ def train(args: TrainArgs) -> Path:
         progress=args.progress,
         with_estimated=cfg.force_source == "estimated",
     )
-    stats = probe.meta.stats
+    stats = train_stats(probe.meta, probe.lerobot.hf_dataset, train_eps)  # never the held-out episodes
     if start_step == 0:
         _fit_force_normalisation(policy, ds, cfg)
     pre, _ = make_pi05_force_pre_post_processors(cfg, stats)

@@ -29,7 +29,8 @@ class StageRecorder:
 def run_operator(name: str, seed: int = 3):
     task, op_cls, sim, wbc, s = start_task(name, seed)
     rec = StageRecorder()
-    loop = ControlLoop(sim, wbc, operator_actor(op_cls(task, wbc), sim, wbc), world=sim, task=task, subscribers=[rec])
+    actor = operator_actor(op_cls(task, wbc), sim, wbc)
+    loop = ControlLoop(sim, wbc, actor, world=sim, task=task, subscribers=[rec], compensation="support")
     loop.reset(s)
     loop.run(int(task.max_seconds * 200))
     return np.array(rec.conds), np.array(rec.stages), task, sim

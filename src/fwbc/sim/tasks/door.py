@@ -7,7 +7,7 @@ limit (θ = 0). The closer's stiffness is drawn per episode (±15 %). A lever ha
 hard enough that the latch needs ≈ 35 N at the grasp (`lever_k_nm_per_rad`), must be pressed past
 `latch_release_rad` to release the latch, an equality constraint that holds the hinge at 0 while active; it re-engages
 when the door is back at the stop with the handle up. `door_no_closer` has no spring and no
-back-check. The Push stage needs the door held open past `push_angle_rad` (1.2 rad), which the arm
+back-check. The Push stage needs the door held open past `push_angle_rad` (1.1 rad), which the arm
 can reach only while the base advances into the doorway under the closer's load.
 """
 
@@ -44,7 +44,7 @@ class Door(Task):
     approach_dist_m = 0.70  # base centre to the wall plane
     approach_y_m = 0.25
     latch_release_rad = 0.35
-    push_angle_rad = 1.15
+    push_angle_rad = 1.1
     cross_margin_m = 0.45  # base centre beyond the wall's far face
     closer = True
 
