@@ -62,3 +62,14 @@ def test_rollout_prints_one_json_line_and_logs_a_replayable_episode(tmp_path, ca
     np.testing.assert_allclose(st["tau_ext_hat"], est, atol=1e-9, rtol=0)
     assert main(["rollout", "--policy", "no_such_policy", "--task", "door", "--seed", "1", "--out", str(tmp_path)]) == 2
     assert main(["rollout", "--policy", "ws://localhost:8000", "--task", "door", "--seed", "1", "--out", "x"]) == 2
+
+
+def test_rollout_without_policy_or_replay_and_bench_with_bad_variant_are_clear_errors(tmp_path, capsys):
+    from fwbc.cli import main
+
+    assert main(["rollout", "--out", str(tmp_path)]) == 2
+    assert "needs --policy, --task, --seed" in capsys.readouterr().err
+    assert main(["rollout", "--replay", str(tmp_path), "--episode", "3", "--out", str(tmp_path / "r")]) == 2
+    assert "no finished episode 3" in capsys.readouterr().err
+    assert main(["bench", "operator", "--variants", "bogus", "--seeds", "1-1", "--json", str(tmp_path / "b.json")]) == 2
+    assert "unknown variant" in capsys.readouterr().err

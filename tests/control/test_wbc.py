@@ -8,8 +8,8 @@ from fwbc.runtime.episode import drive
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD, SimRobot
 
 
-def simulate(seconds, command_at, seed=0, push_at=None):
-    return drive(seconds, command_at, seed=seed, push_at=push_at)
+def simulate(seconds, command_at, seed=0, push_at=None, wbc_config=None):
+    return drive(seconds, command_at, seed=seed, push_at=push_at, wbc_config=wbc_config)
 
 
 def hold(u=(0.0, 0.0, 0.0)):
@@ -74,3 +74,45 @@ def test_ik_reaches_a_pose():
     for _ in range(10):
         q = wbc.solve_arm_ik(q, target.translation, quat)
     assert np.linalg.norm(wbc.ee_pose_body(q).translation - target.translation) < 1e-3
+
+
+def test_odometry_twist_measures_the_driven_body_velocity():
+    from fwbc.runtime.loop import ControlLoop
+    from fwbc.runtime.actors import ScriptedActor
+
+    sim, wbc = SimRobot(), WBC()
+    s = sim.reset(seed=0)
+    seen = []
+
+    class Odo:
+        def on_episode_start(self, loop):
+            pass
+
+        def on_tick(self, d):
+            seen.append((wbc.odometry_twist(d.sample), d.gt.base_vel[:2].copy()))
+
+        def on_episode_end(self, loop, res):
+            pass
+
+    actor = ScriptedActor(hold((0.3, 0.1, 0.0)))
+    loop = ControlLoop(sim, wbc, actor, world=sim, subscribers=[Odo()])
+    loop.reset(s)
+    loop.run(600)
+    odo = np.array([o for o, _ in seen[300:]])
+    true = np.array([v for _, v in seen[300:]])
+    np.testing.assert_allclose(odo[:, :2].mean(axis=0), true.mean(axis=0), atol=0.02)
+    assert odo[:, 0].mean() == pytest.approx(0.3, rel=0.15)
+
+
+def test_odometry_hold_removes_the_speed_deficit_under_a_sustained_load():
+    from fwbc.control.wbc import WBCConfig
+
+    # drive at 0.2 m/s against a 60 N pull at the hand: the proportional wheel servos lose speed
+    push = lambda t: [-60.0 if t >= 1.0 else 0.0, 0, 0]  # noqa: E731
+    plain, _, _ = simulate(5.0, hold((0.2, 0, 0)), push_at=push)
+    held, _, _ = simulate(5.0, hold((0.2, 0, 0)), push_at=push, wbc_config=WBCConfig(odometry_hold_ki_per_s=4.0))
+    lag_plain = 0.2 * 3.0 - (plain[-1, 0] - plain[399, 0])
+    lag_held = 0.2 * 3.0 - (held[-1, 0] - held[399, 0])
+    assert lag_plain > 0.03  # the load costs several cm over 3 s without the hold
+    assert lag_held < 0.5 * lag_plain
+

@@ -38,3 +38,20 @@ def test_split_and_bad_folders(tmp_path):
         split_episodes(1)
     with pytest.raises(PolicyDataError, match="LeRobot export"):
         PolicyDataset(tmp_path, chunk_size=15)
+
+
+def test_normalisation_statistics_come_from_training_episodes_only(policy_dataset):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from fwbc.policy.data import split_episodes, train_stats
+
+    ds = LeRobotDataset("fwbc/wlarm_sim", root=policy_dataset / "lerobot")
+    train, held = split_episodes(ds.meta.total_episodes, 0.34)
+    assert held  # something is held out
+    stats = train_stats(ds.meta, ds.hf_dataset, train)
+    ep = np.asarray(ds.hf_dataset["episode_index"])
+    for key in ("observation.state", "action"):
+        x = np.stack([np.asarray(v) for v in ds.hf_dataset[key]])
+        np.testing.assert_allclose(stats[key]["mean"], x[np.isin(ep, train)].mean(axis=0), rtol=1e-5, atol=1e-6)
+        assert int(np.asarray(stats[key]["count"]).reshape(-1)[0]) == int(np.isin(ep, train).sum())
+        assert not np.allclose(stats[key]["mean"], np.asarray(ds.meta.stats[key]["mean"]))  # LeRobot's: all episodes

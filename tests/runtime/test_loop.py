@@ -81,3 +81,34 @@ def test_mujoco_gl_is_picked_without_a_display():
 def test_bad_compensation_mode_is_refused(tmp_path):
     with pytest.raises(ValueError, match="compensation"):
         record("stand", 0.1, 0, tmp_path, compensation="maybe", progress=False)
+
+
+def test_state_holds_the_previous_nominal_command_never_the_supported_one():
+    from fwbc.runtime.actors import operator_actor
+    from fwbc.runtime.episode import start_task
+    from fwbc.runtime.loop import ControlLoop
+
+    task, op_cls, sim, wbc, s = start_task("door", 20000)
+    seen = []
+
+    class Frames:
+        def on_episode_start(self, loop):
+            self.prev = None
+
+        def on_tick(self, d):
+            if d.obs is not None and self.prev is not None:
+                seen.append((d.obs.state[12:15].copy(), self.prev))
+            self.prev = (d.command.base_cmd_nom.copy(), d.base_cmd_exec.copy())
+
+        def on_episode_end(self, loop, res):
+            pass
+
+    actor = operator_actor(op_cls(task, wbc), sim, wbc)
+    loop = ControlLoop(sim, wbc, actor, world=sim, task=task, subscribers=[Frames()], compensation="support")
+    loop.reset(s)
+    loop.run(int(task.max_seconds * 200))
+    supported = 0
+    for state_base, (nom, exe) in seen:
+        np.testing.assert_allclose(state_base, nom, atol=1e-6)
+        supported += np.abs(exe - nom).max() > 5e-3
+    assert supported > 10  # the support was active on frames, and the state did not see it

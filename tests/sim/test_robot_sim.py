@@ -74,3 +74,19 @@ def test_config_serialises_to_json():
 
     d = json.loads(SimConfig().to_json())
     assert d["control_hz"] == 200 and d["physics_dt_s"] == 0.001
+
+
+def test_wheel_servo_gain_is_drawn_per_episode_within_its_range():
+    sim = SimRobot()
+    cfg = sim.cfg
+    lo, hi = (cfg.gains.wheel_kv_nms_per_rad * x for x in cfg.randomisation.wheel_kv_scale)
+    kv = []
+    for seed in (0, 1, 2, 0):
+        sim.reset(seed=seed)
+        kv.append(sim.wheel_kv_nms_per_rad)
+        assert lo <= kv[-1] <= hi
+        np.testing.assert_array_equal(sim.model.actuator_biasprm[sim.act_vel_wheel, 2], -kv[-1])
+    assert kv[0] == kv[3] and len(set(kv[:3])) == 3
+    ideal = SimRobot(SimConfig.ideal())
+    ideal.reset(seed=1)
+    assert ideal.wheel_kv_nms_per_rad == cfg.gains.wheel_kv_nms_per_rad

@@ -150,13 +150,20 @@ class BaseTrace:
         self.pos, self.quat, self.vel = np.array(self.pos), np.array(self.quat), np.array(self.vel)
 
 
-def drive(seconds: float, command_at, seed: int = 0, push_at=None, config: SimConfig | None = None):
+def drive(
+    seconds: float,
+    command_at,
+    seed: int = 0,
+    push_at=None,
+    config: SimConfig | None = None,
+    wbc_config: WBCConfig | None = None,
+):
     """Run the bare robot on scripted WBC commands (and an optional hand push) through the loop;
     returns the true base (position (T, 3), quaternion (T, 4), velocity (T, 6)) at every tick."""
     from fwbc.runtime.actors import ScriptedActor
 
     sim = SimRobot(config)
-    wbc = WBC(figures=sim.cfg.figures)
+    wbc = WBC(wbc_config, figures=sim.cfg.figures)
     s = sim.reset(seed=seed)
     trace = BaseTrace()
     loop = ControlLoop(sim, wbc, ScriptedActor(command_at, sim, push_at), world=sim, subscribers=[trace])

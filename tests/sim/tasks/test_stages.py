@@ -66,7 +66,11 @@ def test_door_latch_and_closer():
     mujoco.mj_forward(sim.model, d)
     radius = np.linalg.norm(task.handle_point_world(0.07)[:2] - task.hinge_xy)
     handle_force = -d.qfrc_passive[task.hinge_d] / radius
-    assert 35.0 < handle_force < 60.0  # ≈ 50 N at the handle
+    assert 35.0 < handle_force < 60.0  # ≈ 50 N at the handle (closer stiffness ±15 % per episode)
+    # the lever spring: releasing the latch takes ≈ 35 N at the grasp, more than the arm's servo
+    # stiffness gives a hand that is only told where to go
+    lever_nm = task.lever_k_nm_per_rad * (task.latch_release_rad - task.lever_ref_rad)
+    assert 20.0 < lever_nm / 0.07 < 40.0
     d.qpos[task.hinge_q] = 0.0
     task.step_physics(sim)
     assert task.latched()  # closed with the handle up: re-latched
@@ -90,20 +94,58 @@ def test_wiping_needs_force_and_sliding():
     iy, iz = np.argwhere(task.dirt0 > 0)[0]
     hx = task.eraser_half_m[0]
 
+    lean = task.lean_rad  # the eraser flat on the leaning face
+    quat = [np.cos(lean / 2), 0, np.sin(lean / 2), 0]
+
     def press(force_n, vy, ticks=40):
         before = task.dirt.sum()
-        d.qpos[qa : qa + 7] = [task.board_x - hx + 0.0005, y[iy], z[iz], 1, 0, 0, 0]
+        centre = np.array([task.face_x(z[iz]), y[iy], z[iz]]) - (hx - 0.0005) * task.face_normal_world()
+        d.qpos[qa : qa + 7] = [*centre, *quat]
         for _ in range(ticks):
             d.qvel[da : da + 6] = [0, vy, 0, 0, 0, 0]
-            d.xfrc_applied[task.eraser_body] = [force_n, 0, m.body_mass[task.eraser_body] * 9.81, 0, 0, 0]
+            f = force_n * task.face_normal_world()
+            d.xfrc_applied[task.eraser_body] = [f[0], 0, f[2] + m.body_mass[task.eraser_body] * 9.81, 0, 0, 0]
             mujoco.mj_step(m, d, nstep=5)
             task.step_physics(sim)
         return before - task.dirt.sum()
 
     assert press(20.0, 0.0) == 0.0  # pressing without sliding
-    assert press(2.0, 0.1) == 0.0  # sliding below the force threshold
+    assert press(4.0, 0.1) == 0.0  # sliding below the force window
     assert press(20.0, 0.1) > 0.5  # both: dirt comes off
     assert 0 < task.cleaned_fraction() < 1
+    assert press(60.0, 0.1, ticks=40) == 0.0 and not task.marked  # above the window: no cleaning, not yet marked
+    press(60.0, 0.1, ticks=200)  # sustained excess (1 s): the board is marked for good
+    assert task.marked and not task.stage_conditions(sim)[2]
+
+
+def test_force_window_accounting():
+    task, _ = make_task("wipe", 3, 0)
+    dt = 1 / 200
+    assert not task.force_window(task.min_normal_force_n - 1, dt)
+    assert task.force_window(task.min_normal_force_n, dt) and task.force_window(task.max_normal_force_n, dt)
+    for _ in range(int(task.excess_limit_s / dt) - 1):
+        assert not task.force_window(task.max_normal_force_n + 5, dt)
+    assert not task.marked
+    task.force_window(20.0, dt)  # a dip back into the window resets the excess timer
+    for _ in range(int(task.excess_limit_s / dt) - 1):
+        task.force_window(task.max_normal_force_n + 5, dt)
+    assert not task.marked
+    task.force_window(task.max_normal_force_n + 5, dt)
+    task.force_window(task.max_normal_force_n + 5, dt)
+    assert task.marked
+
+
+def test_task_randomisation_ranges():
+    leans, dists, ks = [], [], []
+    for seed in range(40):
+        w, _ = make_task("wipe", seed, 0)
+        leans.append(w.lean_rad)
+        dists.append(w.board_x - w.nominal_board_x_m)
+        door, _ = make_task("door", seed, 0)
+        ks.append(door.closer_k / door.closer_k_nm_per_rad)
+    assert max(np.abs(leans)) <= np.radians(5) and np.ptp(leans) > np.radians(6)
+    assert max(np.abs(dists)) <= 0.05 and np.ptp(dists) > 0.06
+    assert 0.85 <= min(ks) and max(ks) <= 1.15 and np.ptp(ks) > 0.2
 
 
 def test_stain_families_and_eval_ratio():

@@ -63,6 +63,7 @@ class Wipe(Task):
         self.stain_family = variant
         self.dirt0 = self._stains(variant)
         self.dirt = self.dirt0.copy()
+        self.excess_s, self.marked, self.max_fn_n, self.fn_now_n, self.fn_felt_n = 0.0, False, 0.0, 0.0, 0.0
 
     @property
     def board_mid_z_m(self) -> float:
@@ -209,17 +210,12 @@ class Wipe(Task):
         for i in sel:
             mujoco.mj_contactForce(m, d, int(i), f6)
             fn += f6[0]
-        self.max_fn_n = max(self.max_fn_n, fn)
-        self.fn_now_n = fn
-        self.excess_s = self.excess_s + 1.0 / sim.control_hz if fn > self.max_normal_force_n else 0.0
-        if self.excess_s >= self.excess_limit_s:
-            self.marked = True
-        if fn > self.max_normal_force_n:
+        if not self.force_window(fn, 1.0 / sim.control_hz):
             return
         vel = np.zeros(6)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self.eraser_body, vel, 0)
         v_slide = float(np.hypot(vel[4], vel[5]))  # world y, z (the board plane)
-        if fn < self.min_normal_force_n or v_slide < self.min_slide_speed_mps:
+        if v_slide < self.min_slide_speed_mps:
             return
         # the contact patch: the eraser's corners within 8 mm of the board face, projected on it
         # (MuJoCo's box–box contact points can all lie on one edge when the eraser tilts a little)
@@ -235,6 +231,16 @@ class Wipe(Task):
         iy = (ys >= y_lo) & (ys <= y_hi)
         iz = (zs >= z_lo) & (zs <= z_hi)
         self.dirt[np.ix_(iy, iz)] *= np.exp(-self.removal_per_n_m * fn * v_slide / sim.control_hz)
+
+    def force_window(self, fn: float, dt: float) -> bool:
+        """Account one tick of eraser normal force `fn` (N): True when it may clean (inside the
+        window); a sustained excess of `excess_limit_s` marks the board for good."""
+        self.fn_now_n = fn
+        self.max_fn_n = max(self.max_fn_n, fn)
+        self.excess_s = self.excess_s + dt if fn > self.max_normal_force_n else 0.0
+        if self.excess_s >= self.excess_limit_s - 1e-9:
+            self.marked = True
+        return self.min_normal_force_n <= fn <= self.max_normal_force_n
 
     def update_visuals(self, sim) -> None:
         k = round(VIS_CELL_M / CELL_M)

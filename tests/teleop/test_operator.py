@@ -1,0 +1,48 @@
+"""The scripted operator acts through the policy's action interface: its force intent is a
+virtual-target offset the joint servos turn into that force, and its recorded 15 Hz actions,
+replayed on the same seed, reproduce the episode."""
+
+import numpy as np
+import pytest
+
+from fwbc.runtime.episode import replay_episode, run_episode, start_task
+from fwbc.data.collect import append_manifest
+
+
+def test_force_intent_is_a_virtual_target_the_servo_stiffness_turns_into_that_force():
+    task, op_cls, sim, wbc, s = start_task("wipe", 1)
+    f_b = np.array([18.0, 2.0, -3.0])
+    with_force, without = op_cls(task, wbc), op_cls(task, wbc, force=False)
+    target = np.array([0.45, 0.0, 0.2])
+    a_f = with_force.output(sim, s, np.zeros(3), ee_pos_b=target, force_b=f_b)
+    a_0 = without.output(sim, s, np.zeros(3), ee_pos_b=target, force_b=f_b)
+    q_contact = a_0.action[:6].astype(float)
+    np.testing.assert_allclose(with_force._last_q, q_contact, atol=1e-6)  # same pose target, same IK
+    kp = np.asarray(sim.cfg.gains.arm_kp_nm_per_rad)
+    # at the contact pose the servo torque Kp (q_target − q_contact) is exactly Jᵀ f
+    np.testing.assert_allclose(kp * (a_f.action[:6] - q_contact), wbc.ee_force_to_torque(q_contact, f_b), atol=2e-3)
+    np.testing.assert_array_equal(a_f.force_intent_b, f_b)
+    np.testing.assert_array_equal(a_0.force_intent_b, np.zeros(3))  # nothing is pressed without the intent
+
+
+@pytest.mark.parametrize("task", ["door", "wipe"])
+def test_replaying_recorded_actions_reproduces_the_stage_timeline(task, tmp_path):
+    seed = {"door": 20000, "wipe": 20001}[task]
+    rec = run_episode(task, 0, seed, tmp_path / "data", cameras=False)
+    append_manifest(tmp_path / "data", rec)
+    assert rec.stage >= 3, f"{task}: the operator reached only stage {rec.stage}"
+    res = replay_episode(tmp_path / "data", 0, tmp_path / "replay")
+    assert res["same_stage_timeline"], res
+    assert res["replayed_stage_times_s"] == rec.stage_times_s and len(rec.stage_times_s) == rec.stage
+    from fwbc.data.stream import read_stream
+
+    a, b = read_stream(tmp_path / "data" / rec.stream), read_stream(res["stream"])
+    np.testing.assert_array_equal(a["arm_q"], b["arm_q"])  # the sim is deterministic: bit for bit
+    np.testing.assert_array_equal(a["base_cmd_exec"], b["base_cmd_exec"])
+
+
+def test_replay_refuses_a_missing_episode(tmp_path):
+    rec = run_episode("touch", 0, 3, tmp_path / "data", cameras=False)
+    append_manifest(tmp_path / "data", rec)
+    with pytest.raises(ValueError, match="no finished episode 7"):
+        replay_episode(tmp_path / "data", 7, tmp_path / "replay")

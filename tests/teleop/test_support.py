@@ -1,0 +1,49 @@
+"""The demonstrator's body support: the textbook wheel-servo deficit of the true load, with this
+episode's gain, only while the base is driven under load; bounded; gone when the load is."""
+
+import numpy as np
+
+from fwbc.control.wbc import WBC
+from fwbc.sim.ground_truth import GroundTruth
+from fwbc.sim.robot_sim import SimRobot
+from fwbc.teleop.support import BodySupport
+
+
+def _gt(f_body, contact=True):
+    z = np.zeros(6)
+    return GroundTruth(
+        tau_ext_nm=np.zeros(6),
+        wrench_ee=z,
+        wrench_body=np.concatenate([f_body, [0.0, 0.0, 0.0]]),
+        base_pos_m=np.zeros(3),
+        base_quat_wxyz=np.array([1.0, 0, 0, 0]),
+        base_vel=z,
+        contact=contact,
+    )
+
+
+def test_support_is_the_wheel_servo_deficit_of_the_load_with_this_episodes_gain():
+    sim, wbc = SimRobot(), WBC()
+    sim.reset(seed=4)
+    sup = BodySupport(sim, wbc)
+    c = wbc.fig.legs.wheel_radius_m**2 / (4 * sim.wheel_kv_nms_per_rad)
+    r = sup.residual(np.array([0.2, 0.0, 0.0]), _gt(np.array([-40.0, 10.0, 0.0])))
+    np.testing.assert_allclose(r[:2], [40.0 * c, -10.0 * c])
+    big = sup.residual(np.array([0.2, 0.0, 0.0]), _gt(np.array([-4000.0, 0.0, 0.0])))
+    assert big[0] == BodySupport.limit[0]  # bounded
+    sup.reset()
+    assert not np.any(sup.residual(np.zeros(3), _gt(np.array([-40.0, 0, 0]))))  # base commanded still
+    assert not np.any(sup.residual(np.array([0.2, 0, 0]), _gt(np.array([-3.0, 0, 0]))))  # no real load
+    sup.residual(np.array([0.2, 0, 0]), _gt(np.array([-40.0, 0, 0])))
+    for _ in range(400):
+        r = sup.residual(np.array([0.2, 0, 0]), _gt(np.zeros(3), contact=False))
+    assert np.abs(r).max() < 1e-4  # decays once the load is gone
+
+
+def test_gain_follows_the_episode_wheel_servo():
+    sim, wbc = SimRobot(), WBC()
+    gains = set()
+    for seed in range(3):
+        sim.reset(seed=seed)
+        gains.add(round(BodySupport(sim, wbc).gain_m_per_s_per_n, 9))
+    assert len(gains) == 3
