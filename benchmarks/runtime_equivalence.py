@@ -1,4 +1,7 @@
-"""The scripted operator through the one runtime reaches, seed for seed, the same stages (and runs
+"""(Historical: run it at commit 0338a41. Issue 13 moved the operator behind the 15 Hz action
+interface, so today's operator differs from the pre-runtime one by design.)
+
+The scripted operator through the one runtime reaches, seed for seed, the same stages (and runs
 the same number of ticks) as the pre-runtime collection code did: `docs/runtime/operator_stages_before.json`
 was written by the old `fwbc.data.collect.run_episode` (commit 5a207b3) on 20 seeds per task."""
 

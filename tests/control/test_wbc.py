@@ -77,8 +77,8 @@ def test_ik_reaches_a_pose():
 
 
 def test_odometry_twist_measures_the_driven_body_velocity():
-    from fwbc.runtime.loop import ControlLoop
     from fwbc.runtime.actors import ScriptedActor
+    from fwbc.runtime.loop import ControlLoop
 
     sim, wbc = SimRobot(), WBC()
     s = sim.reset(seed=0)
@@ -115,4 +115,3 @@ def test_odometry_hold_removes_the_speed_deficit_under_a_sustained_load():
     lag_held = 0.2 * 3.0 - (held[-1, 0] - held[399, 0])
     assert lag_plain > 0.03  # the load costs several cm over 3 s without the hold
     assert lag_held < 0.5 * lag_plain
-

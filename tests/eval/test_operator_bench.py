@@ -22,8 +22,15 @@ def test_bench_records_resume_and_table(tmp_path, monkeypatch):
     def fake_trial(variant, task, seed):  # the trial itself is tested below on the real sim
         calls.append((variant, task, seed))
         stage = 5 if variant == "full" else 2
-        return {"variant": variant, "task": task, "seed": seed, "stage": stage,
-                "stages": [stage > k for k in range(5)], "success": stage == 5, "fell": False}
+        return {
+            "variant": variant,
+            "task": task,
+            "seed": seed,
+            "stage": stage,
+            "stages": [stage > k for k in range(5)],
+            "success": stage == 5,
+            "fell": False,
+        }
 
     monkeypatch.setattr(ob, "run_trial", fake_trial)
     out = tmp_path / "b.json"

@@ -5,8 +5,8 @@ replayed on the same seed, reproduce the episode."""
 import numpy as np
 import pytest
 
-from fwbc.runtime.episode import replay_episode, run_episode, start_task
 from fwbc.data.collect import append_manifest
+from fwbc.runtime.episode import replay_episode, run_episode, start_task
 
 
 def test_force_intent_is_a_virtual_target_the_servo_stiffness_turns_into_that_force():

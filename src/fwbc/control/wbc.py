@@ -209,7 +209,12 @@ class WBC:
             self._steer_hold = [0.0] * 4
             r = self.fig.legs.wheel_radius_m
             steer_q_des = np.zeros(4)
-            wheel = np.array([(ux - wz * y_i) / r * max(math.cos(q_i), 0.0) for (_, y_i), q_i in zip(self._leg_xy_list, s.steer_q.tolist(), strict=True)])
+            wheel = np.array(
+                [
+                    (ux - wz * y_i) / r * max(math.cos(q_i), 0.0)
+                    for (_, y_i), q_i in zip(self._leg_xy_list, s.steer_q.tolist(), strict=True)
+                ]
+            )
         else:
             steer_q_des, wheel = self.swerve(ux, uy, wz, s.steer_q)
         # ---- arm: joint servo + gravity feed-forward

@@ -185,7 +185,6 @@ class Wipe(Task):
         return float(1.0 - self.dirt.sum() / self.dirt0.sum())
 
     def step_physics(self, sim) -> None:
-        import mujoco
 
         self._step_contact(sim)
         a = 1.0 / (sim.control_hz * self.force_filter_s)
