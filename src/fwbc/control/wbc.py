@@ -6,7 +6,9 @@
   g(q) − Σ J_wheelᵀ λ with the support forces λ split front/rear by the COM (Pinocchio).
 - Wheels: swerve. Each leg has a steering joint above its wheel (docs/robot.md: a skid-steered
   0.63 m × 0.30 m footprint scrubs and cannot turn in place or track vy); steer angles and wheel
-  speeds come from (vx, vy, ωz) with a PI loop on the gyro yaw rate.
+  speeds come from (vx, vy, ωz) with a PI loop on the gyro yaw rate. Commanded still for 0.5 s,
+  the modules park straight ahead (yaw corrections by wheel-speed difference). Optional odometry
+  velocity hold (`odometry_hold_ki_per_s`): the integral of commanded minus wheel-odometry twist.
 - Arm: joint servo with gravity feed-forward from the nominal Pinocchio model (with the IMU's
   base orientation). No gravcomp in the physics: the base feels every arm load. Optional E-pose
   targets (in B) go through damped-least-squares IK.

@@ -44,7 +44,8 @@ class DoorOperator(Operator):
     push_force_n = 55.0  # the closer needs ≈ 50–70 N at the handle past 1 rad
     stall_s = 1.0  # no progress for this long while pushing: let go (a human would not force it)
     cross_y_m = -0.14
-    doorway_x_m = 0.1  # how far past the wall plane the base goes while the arm holds the door
+    advance_mps = 0.12
+    doorway_x_m = 0.15  # how far past the wall plane the base goes while the arm holds the door
 
     def _ee(self, sim, door: float, lever: float, back_m: float = 0.0):
         """E pose target in B for holding the handle at the given door and lever angles."""
@@ -91,6 +92,7 @@ class DoorOperator(Operator):
             force = self.press_force_n * a * (base_pose(sim)[1].T @ travel_w)
             if self.elapsed(t) > 1.3 and not task.latched():
                 self.goto("push", t)
+                self._best, self._t_best, self._advance = task.door_angle(), t, None
             elif self.elapsed(t) > 4.0:  # the latch did not release: press again
                 self.goto("close", t)
             return self.output(
@@ -105,11 +107,17 @@ class DoorOperator(Operator):
             if door_now > 0.6:  # the leaf has cleared the opening: line up with the doorway
                 goal[1] = self.cross_y_m
             u, _ = self.drive_to(sim, goal, 0.0, gain=1.0)
+            # the advance is a velocity plan, as a policy commands it: once the door leaves the stop, drive at
+            # `advance_mps` for the time the planned distance takes; a body that loses speed under
+            # the closer's load (no support) falls short and the arm cannot hold the door far enough
+            if self._advance is None and door_now > 0.05:
+                x0 = float(base_pose(sim)[0][0])
+                self._advance = (t, max(task.wall_x + self.doorway_x_m - x0, 0.0) / self.advance_mps)
+            going = self._advance is not None and t - self._advance[0] < self._advance[1]
+            u[0] = self.advance_mps if going else 0.0
             travel_w = rot_z(door_now) @ np.array([0.0, -np.sin(self.press_rad), -np.cos(self.press_rad)])
             force = self.push_force_n * min(1.0, self.elapsed(t) / 0.5) * normal_b
             force = force + self.press_force_n * (base_pose(sim)[1].T @ travel_w)  # keep the lever down
-            if not hasattr(self, "_best") or self.elapsed(t) < 1e-9:
-                self._best, self._t_best = door_now, t
             if door_now > self._best + 0.02:
                 self._best, self._t_best = door_now, t
             if door_now > self.release_door_rad or t - self._t_best > self.stall_s:
@@ -131,6 +139,10 @@ class DoorOperator(Operator):
                 self.goto("cross", t)
             return self.output(sim, s, zero, arm_q=TUCK_ARM_Q_RAD, gripper=OPEN)
         # cross: drive through; the body pushes the door
+        if self.elapsed(t) < 1e-9 or not hasattr(self, "_cross_checked"):
+            self._cross_checked = True
+            if task.door_angle() < 0.5:  # the door fell shut after a failed push: give up, do not ram it
+                self.done = True
         goal = np.array([task.wall_x + 1.2, self.cross_y_m])
         u, dist = self.drive_to(sim, goal, 0.0, gain=1.0)
         u[0] = min(max(u[0], 0.0), 0.35)
