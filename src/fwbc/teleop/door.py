@@ -1,6 +1,6 @@
 """Scripted operator for door opening: approach, grasp the lever, press it (a force intent: the
-lever spring needs ≈ 35 N), push the door open by the handle while the base advances into the
-doorway (the arm holds the door past 1.2 rad against the closer), let go, tuck the arm and drive
+lever spring needs ≈ 25 N), push the door open by the handle while the base advances into the
+doorway (the arm holds the door past 1.1 rad against the closer), let go, tuck the arm and drive
 through (the body keeps the door open)."""
 
 from __future__ import annotations

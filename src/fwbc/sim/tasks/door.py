@@ -4,7 +4,7 @@ A push door in a wall. The hinge has a preloaded closer (joint stiffness with a 
 `springref`: ≈ 40–55 N at the handle over the opening range) and, like a hydraulic closer's
 back-check, damping that acts only while the door closes. The door stop is the hinge's lower
 limit (θ = 0). The closer's stiffness is drawn per episode (±15 %). A lever handle, spring-returned
-hard enough that the latch needs ≈ 35 N at the grasp (`lever_k_nm_per_rad`), must be pressed past
+hard enough that the latch needs ≈ 25 N at the grasp (`lever_k_nm_per_rad`), must be pressed past
 `latch_release_rad` to release the latch, an equality constraint that holds the hinge at 0 while active; it re-engages
 when the door is back at the stop with the handle up. `door_no_closer` has no spring and no
 back-check. The Push stage needs the door held open past `push_angle_rad` (1.1 rad), which the arm
