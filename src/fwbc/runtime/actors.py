@@ -64,72 +64,72 @@ class FrameActions:
         return (1 - w) * self.prev + w * self.next
 
 
-class OperatorActor:
+class _FrameActor:
+    """What the operator and a replay share: one action per 15 Hz frame through `FrameActions`,
+    holding where the robot is until the first frame (reset at each episode's first tick)."""
+
+    needs_observation = True  # only to know the frame ticks
+
+    def __init__(self, wbc: WBC):
+        self.wbc, self.stroke_m = wbc, wbc.fig.arm.finger_stroke_m
+        self.frames: FrameActions | None = None
+        self.n = 0
+
+    def _start(self, k: int, s: ProprioSample) -> None:
+        if self.frames is None or k == 0:
+            self.frames = FrameActions(hold_action(s, self.wbc, self.stroke_m))
+            self.n = 0
+
+    def _command(self, t_s: float, action, phase: str, force: np.ndarray, source: str) -> TickCommand:
+        if action is not None:
+            self.frames.set_action(action, t_s)
+            self.n += 1
+        cmd = action_to_command(self.frames.current(t_s), self.wbc, self.stroke_m)
+        return TickCommand(cmd, cmd.base_vel_cmd.copy(), phase, force, f"{source} {self.n - 1}", action)
+
+
+class OperatorActor(_FrameActor):
     """The scripted operator as a 15 Hz actor: on each frame it returns one action (`Operator.act`),
     stored as float32 exactly as the dataset holds it, and executed like any 15 Hz action
     (`FrameActions` → `action_to_command` → WBC), so replaying the recorded actions reproduces the
     episode (it reads privileged sim state, as a human would see)."""
 
-    needs_observation = True  # only to know the frame ticks; it reads the sim, not the observation
-
     def __init__(self, operator, sim, wbc: WBC):
-        self.op, self.sim, self.wbc = operator, sim, wbc
-        self.stroke_m = wbc.fig.arm.finger_stroke_m
-        self.frames = None
-        self.n = 0
+        super().__init__(wbc)
+        self.op, self.sim = operator, sim
         self.phase, self.force = "free", np.zeros(3)
 
     @property
     def done(self) -> bool:
         return self.op.done
 
-    def reset(self, hold_action: np.ndarray) -> None:
-        self.frames = FrameActions(hold_action)
-        self.n = 0
-
     def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
-        if self.frames is None or k == 0:  # a new episode: hold where the robot is until the first frame
-            self.reset(hold_action(s, self.wbc, self.stroke_m))
+        self._start(k, s)
         action = None
         if obs is not None:
             out = self.op.act(s.t_s, s, self.sim)
             action = np.asarray(out.action, np.float32)
-            self.frames.set_action(action, t_s)
             self.phase, self.force = out.phase, np.asarray(out.force_intent_b, float)
-            self.n += 1
-        cmd = action_to_command(self.frames.current(t_s), self.wbc, self.stroke_m)
-        return TickCommand(cmd, cmd.base_vel_cmd.copy(), self.phase, self.force, f"operator {self.n - 1}", action)
+        return self._command(t_s, action, self.phase, self.force, "operator")
 
 
-class ReplayActor:
+class ReplayActor(_FrameActor):
     """A recorded episode's 15 Hz actions, executed exactly as the operator's were (`fwbc rollout
     --replay`); done at the recorded episode's last tick."""
 
-    needs_observation = True
-
     def __init__(self, actions: np.ndarray, wbc: WBC, n_ticks: int | None = None):
+        super().__init__(wbc)
         a = np.asarray(actions, np.float32)
         if a.ndim != 2 or a.shape[1] != N_ACTION or not len(a):
             raise ValueError(f"replay needs (F, {N_ACTION}) actions, got {a.shape}")
-        self.actions, self.wbc, self.n_ticks = a, wbc, n_ticks
-        self.stroke_m = wbc.fig.arm.finger_stroke_m
-        self.done = False
-
-    def reset(self, hold_action: np.ndarray) -> None:
-        self.frames = FrameActions(hold_action)
-        self.n = 0
+        self.actions, self.n_ticks = a, n_ticks
         self.done = False
 
     def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
-        action = None
-        if obs is not None and self.n < len(self.actions):
-            action = self.actions[self.n]
-            self.frames.set_action(action, t_s)
-            self.n += 1
-        if self.n_ticks is not None and k >= self.n_ticks - 1:
-            self.done = True
-        cmd = action_to_command(self.frames.current(t_s), self.wbc, self.stroke_m)
-        return TickCommand(cmd, cmd.base_vel_cmd.copy(), "replay", np.zeros(3), f"replay {self.n - 1}", action)
+        self._start(k, s)
+        action = self.actions[self.n] if obs is not None and self.n < len(self.actions) else None
+        self.done = self.n_ticks is not None and k >= self.n_ticks - 1
+        return self._command(t_s, action, "replay", np.zeros(3), "replay")
 
 
 class ScenarioActor:
@@ -143,9 +143,6 @@ class ScenarioActor:
     @property
     def done(self) -> bool:
         return self.op.done
-
-    def reset(self, hold_action: np.ndarray) -> None:
-        pass
 
     def tick(self, k: int, t_s: float, s: ProprioSample, obs) -> TickCommand:
         cmd, phase, force = self.op.command(s.t_s, s, self.sim)

@@ -95,7 +95,6 @@ def run_episode(
         actor = ReplayActor(replay, wbc, replay_ticks)
     else:
         actor = operator_actor(op, sim, wbc)
-    actor.reset(hold_action(s, wbc, sim.cfg.figures.arm.finger_stroke_m))
     if getattr(op, "rate", "frame") == "tick" and compensation == "support":
         compensation = "off"  # an estimator recording is scripted joint motion, not a demonstration
     loop = ControlLoop(

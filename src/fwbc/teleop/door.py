@@ -47,6 +47,11 @@ class DoorOperator(Operator):
     advance_mps = 0.12
     doorway_x_m = 0.15  # how far past the wall plane the base goes while the arm holds the door
 
+    def __init__(self, task, wbc, force: bool = True):
+        super().__init__(task, wbc, force)
+        self._best, self._t_best, self._advance = 0.0, 0.0, None  # push progress, set when the push starts
+        self._cross_checked = False
+
     def _ee(self, sim, door: float, lever: float, back_m: float = 0.0):
         """E pose target in B for holding the handle at the given door and lever angles."""
         task: Door = self.task
@@ -139,7 +144,7 @@ class DoorOperator(Operator):
                 self.goto("cross", t)
             return self.output(sim, s, zero, arm_q=TUCK_ARM_Q_RAD, gripper=OPEN)
         # cross: drive through; the body pushes the door
-        if self.elapsed(t) < 1e-9 or not hasattr(self, "_cross_checked"):
+        if not self._cross_checked:  # on the first cross frame
             self._cross_checked = True
             if task.door_angle() < 0.5:  # the door fell shut after a failed push: give up, do not ram it
                 self.done = True

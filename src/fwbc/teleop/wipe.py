@@ -181,6 +181,8 @@ class WipeOperator(Operator):
                 self.path.pop(0)
                 self.goto("wipe", t)
                 if len(self.path) < 2:
+                    if self.force:  # remember where the surface was felt, for the next region
+                        self.surface_m = self.depth_m
                     self.goto("lift_off", t)
             return self.output(
                 sim,
@@ -193,8 +195,6 @@ class WipeOperator(Operator):
                 phase="contact-hold",
             )
         if st == "lift_off":
-            if self.elapsed(t) < 1.0 / POLICY_HZ and self.force:
-                self.surface_m = self.depth_m
             box = boxes[self.box_i]
             zc = (box[2] + box[3]) / 2
             a = min(1.0, self.elapsed(t) / 0.6)

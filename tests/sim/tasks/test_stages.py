@@ -67,10 +67,13 @@ def test_door_latch_and_closer():
     radius = np.linalg.norm(task.handle_point_world(0.07)[:2] - task.hinge_xy)
     handle_force = -d.qfrc_passive[task.hinge_d] / radius
     assert 35.0 < handle_force < 60.0  # ≈ 50 N at the handle (closer stiffness ±15 % per episode)
-    # the lever spring: releasing the latch takes ≈ 35 N at the grasp, more than the arm's servo
+    # the lever spring: releasing the latch takes ≈ 25 N at the grasp, more than the arm's servo
     # stiffness gives a hand that is only told where to go
-    lever_nm = task.lever_k_nm_per_rad * (task.latch_release_rad - task.lever_ref_rad)
-    assert 20.0 < lever_nm / 0.07 < 40.0
+    d.qpos[task.lever_q] = task.latch_release_rad
+    mujoco.mj_forward(sim.model, d)
+    lever_dof = sim.model.jnt_dofadr[sim.model.joint("handle_lever").id]
+    assert 20.0 < -d.qfrc_passive[lever_dof] / 0.07 < 40.0  # the spring's force 7 cm out on the bar
+    d.qpos[task.lever_q] = 0.0
     d.qpos[task.hinge_q] = 0.0
     task.step_physics(sim)
     assert task.latched()  # closed with the handle up: re-latched
