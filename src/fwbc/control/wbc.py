@@ -122,6 +122,9 @@ class WBC:
         self.half_track_m = lg.hip_y_m + lg.abad_offset_y_m + lg.wheel_offset_y_m
         self.leg_xy = np.array([[s[0] * lg.hip_x_m, s[1] * self.half_track_m] for s in map(leg_signs, LEG_NAMES)])
         self._ik_q = pin.neutral(mdl)
+        pin.forwardKinematics(mdl, self.pr.data, self._ik_q)
+        # the shoulder-pitch axis's origin in B (it does not move with the arm): the centre of the reach
+        self.shoulder_pos_b = self.pr.data.oMi[mdl.getJointId(ARM_JOINT_NAMES[1])].translation.copy()
         self._weight_n = pin.computeTotalMass(mdl) * GRAVITY_MPS2
         self._leg_xy_list = self.leg_xy.tolist()
         self._base_limits_list = self.base_limits.tolist()

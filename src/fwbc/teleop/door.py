@@ -41,11 +41,12 @@ class DoorOperator(Operator):
     press_force_n = 30.0  # along the lever's travel, on top of the pose target
     open_door_rad = 1.28  # the hand leads the door towards this angle
     release_door_rad = 1.2
-    push_force_n = 55.0  # the closer needs ≈ 50–70 N at the handle past 1 rad
+    push_force_n = 70.0  # the closer needs ≈ 40–65 N at the handle (preload at the stop, more past 1 rad)
     stall_s = 1.0  # no progress for this long while pushing: let go (a human would not force it)
     cross_y_m = -0.14
     advance_mps = 0.12
-    doorway_x_m = 0.15  # how far past the wall plane the base goes while the arm holds the door
+    doorway_x_m = 0.22  # how far past the wall plane the base goes while the arm holds the door
+    push_reach_m = 0.57  # E within this of the shoulder while pushing: the elbow stays bent (≈ 0.9 rad)
 
     def __init__(self, task, wbc, force: bool = True):
         super().__init__(task, wbc, force)
@@ -107,6 +108,7 @@ class DoorOperator(Operator):
             door_now = task.door_angle()
             door_cmd = min(door_now + 0.12, self.open_door_rad)
             pos, quat, normal_b = self._ee(sim, door_cmd, self.press_rad)
+            pos = self.within_reach(pos, self.push_reach_m)
             g = task.handle_point_world(self.grasp_along_bar_m, self.press_rad, door_now)
             goal = np.array([min(g[0] - self.standoff_m, task.wall_x + self.doorway_x_m), g[1]])
             if door_now > 0.6:  # the leaf has cleared the opening: line up with the doorway
@@ -115,7 +117,7 @@ class DoorOperator(Operator):
             # the advance is a velocity plan, as a policy commands it: once the door leaves the stop, drive at
             # `advance_mps` for the time the planned distance takes; a body that loses speed under
             # the closer's load (no support) falls short and the arm cannot hold the door far enough
-            if self._advance is None and door_now > 0.05:
+            if self._advance is None and door_now > 0.02:
                 x0 = float(base_pose(sim)[0][0])
                 self._advance = (t, max(task.wall_x + self.doorway_x_m - x0, 0.0) / self.advance_mps)
             going = self._advance is not None and t - self._advance[0] < self._advance[1]

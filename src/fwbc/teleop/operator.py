@@ -93,6 +93,15 @@ class Operator:
         return np.clip(u, -self.drive_limit, self.drive_limit), float(np.hypot(*err_b[:2]) + 0.3 * abs(yaw_err))
 
     # ---- arm
+    def within_reach(self, pos_b: np.ndarray, max_reach_m: float) -> np.ndarray:
+        """The E target pulled back along the line from the shoulder to at most `max_reach_m`, so the
+        elbow stays bent: a straight arm is a singularity where a load along the arm makes no joint
+        torque (the load is invisible to a sensorless estimator) and a force intent has no effect."""
+        shoulder = self.wbc.shoulder_pos_b
+        d = np.asarray(pos_b, float) - shoulder
+        n = float(np.linalg.norm(d))
+        return shoulder + d * (max_reach_m / n) if n > max_reach_m else np.asarray(pos_b, float)
+
     def ee_world_to_body(self, sim: SimRobot, p_world: np.ndarray) -> np.ndarray:
         pos, rot = base_pose(sim)
         return rot.T @ (np.asarray(p_world) - pos)

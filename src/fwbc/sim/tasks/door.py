@@ -7,8 +7,9 @@ limit (θ = 0). The closer's stiffness is drawn per episode (±15 %). A lever ha
 hard enough that the latch needs ≈ 25 N at the grasp (`lever_k_nm_per_rad`), must be pressed past
 `latch_release_rad` to release the latch, an equality constraint that holds the hinge at 0 while active; it re-engages
 when the door is back at the stop with the handle up. `door_no_closer` has no spring and no
-back-check. The Push stage needs the door held open past `push_angle_rad` (1.1 rad), which the arm
-can reach only while the base advances into the doorway under the closer's load.
+back-check. The Push stage needs the door held open by the hand past `push_angle_rad` (1.1 rad), which the arm
+can reach only while the base advances into the doorway under the closer's load (a door rammed open by
+the body after the hand let go does not count).
 """
 
 from __future__ import annotations
@@ -149,7 +150,7 @@ class Door(Task):
                 near,
                 held,
                 held and self.lever_angle() > self.latch_release_rad and not self.latched(),
-                self.door_angle() > self.push_angle_rad,
+                held and self.door_angle() > self.push_angle_rad,  # the arm holds it, not the body
                 base[0] > self.wall_x + self.wall_thickness_m + self.cross_margin_m,
             ]
         )
