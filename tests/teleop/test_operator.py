@@ -46,3 +46,22 @@ def test_replay_refuses_a_missing_episode(tmp_path):
     append_manifest(tmp_path / "data", rec)
     with pytest.raises(ValueError, match="no finished episode 7"):
         replay_episode(tmp_path / "data", 7, tmp_path / "replay")
+
+
+def test_the_door_push_keeps_the_elbow_bent_so_the_load_is_seen_in_the_joint_torques(tmp_path):
+    # a straight arm is a singularity: a push along it makes no joint torque, so HSR-Force (and any
+    # compensation fed by it) could not see the closer's load, and the force intent would do nothing
+    from fwbc.data.stream import read_stream
+    from fwbc.interaction.wrench import WrenchProjector
+
+    rec = run_episode("door", 0, 20000, tmp_path, cameras=False)
+    assert rec.stage == 5
+    st = read_stream(tmp_path / rec.stream)
+    push = np.flatnonzero(st["phase"] == "contact-hold")
+    assert len(push) > 400  # > 2 s of pushing
+    assert st["arm_q"][push, 2].min() > 0.3  # elbow (rad; 0 = straight)
+    proj = WrenchProjector()
+    fx = np.array([proj.step(st["arm_q"][i], st["gt_tau_ext"][i])[1][0] for i in push[::20]])
+    fx_true = st["gt_wrench_body"][push[::20], 0]
+    assert fx_true.mean() < -25.0  # the closer pushes the body back (N, in B)
+    np.testing.assert_allclose(fx, fx_true, atol=3.0)

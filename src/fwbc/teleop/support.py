@@ -2,10 +2,13 @@
 
 A skilled operator drives against the load so the body does not lag or drift: while the base is
 driven (|u_nom| above `driving_mps`) and the arm bears a horizontal load above `load_on_n`,
-u_exec = u_nom + r with r = −c ⊙ [F_x, F_y, M_z/ℓ²] of the true body-frame load and
-c = R²/(4 k_v) — the speed deficit the proportional wheel-velocity servos develop under that load,
-with this episode's true gain k_v (randomised per episode, docs/sim.md) — bounded by ±`limit`;
-otherwise r decays to 0. While the base is commanded still the WBC parks the wheels and rolling
+u_exec = u_nom + r with r = −c · [F_x, F_y, 0] of the true body-frame load and c = R²/(4 k_v) — the
+speed deficit the proportional wheel-velocity servos develop under that load, with this episode's
+true gain k_v (randomised per episode, docs/sim.md) — bounded by ±`limit`; otherwise r decays to 0.
+No yaw term: the WBC's gyro yaw-rate PI already removes the yaw-rate deficit a load moment causes,
+so a yaw feed-forward is a yaw-rate bias the PI then tracks (measured on door seed 3 with the earlier
+−c M_z/ℓ² term: +0.3 rad/s, saturated, the operator counter-steering −0.3 rad/s, the base reaching
+the doorway 20 cm short). While the base is commanded still the WBC parks the wheels and rolling
 resistance holds most of the load (the body creeps by mm, docs/tasks.md): a feed-forward there would
 drive the body into the contact. r = u_exec − u_nom is what the learned compensation is trained to
 reproduce; it depends on the load and on k_v, which the generator never sees, so it cannot be
@@ -15,35 +18,45 @@ limit-cycles with the steering (measured: ±3 cm, ±0.2 m/s around a positioning
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from fwbc.compensation.chain import ChainOutput
 
 
 class BodySupport:
-    limit = np.array([0.15, 0.1, 0.3])
+    limit = np.array([0.15, 0.1, 0.0])
     load_on_n = 8.0
     driving_mps = 0.02
     release_decay = 0.98  # per tick when not supporting (≈ 0.25 s time constant)
 
+    creep_ki_per_s = 1.5  # integral on the true body-speed deficit: the wheels' creep under load
+
     def __init__(self, sim, wbc):
         r = wbc.fig.legs.wheel_radius_m
         self.gain_m_per_s_per_n = r**2 / (4 * sim.wheel_kv_nms_per_rad)
-        self.lever2_m2 = wbc.half_track_m**2
+        self.dt_s = 1.0 / sim.control_hz
         self.reset()
 
     def reset(self) -> None:
         self.r = np.zeros(3)
+        self.creep = np.zeros(3)
 
     def residual(self, u_nom: np.ndarray, gt) -> np.ndarray:
-        f, m = gt.wrench_body[:3], gt.wrench_body[3:]
+        f = gt.wrench_body[:3]
         u = np.asarray(u_nom, float)
         driving = float(np.hypot(u[0], u[1])) > self.driving_mps
         if gt.contact and driving and float(np.hypot(f[0], f[1])) >= self.load_on_n:
-            r = -self.gain_m_per_s_per_n * np.array([f[0], f[1], m[2] / self.lever2_m2])
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, np.asarray(gt.base_quat_wxyz, float))
+            v_b = rot.reshape(3, 3).T @ np.asarray(gt.base_vel[:3], float)
+            self.creep[:2] += self.creep_ki_per_s * self.dt_s * (u[:2] - v_b[:2])
+            self.creep = np.clip(self.creep, -self.limit, self.limit)
+            r = -self.gain_m_per_s_per_n * np.array([f[0], f[1], 0.0]) + self.creep
             self.r = np.clip(r, -self.limit, self.limit)
         else:
             self.r = self.r * self.release_decay
+            self.creep = self.creep * self.release_decay
         return self.r.copy()
 
     def step(self, u_nom: np.ndarray, gt) -> ChainOutput:

@@ -73,6 +73,9 @@ def test_door_latch_and_closer():
     mujoco.mj_forward(sim.model, d)
     lever_dof = sim.model.jnt_dofadr[sim.model.joint("handle_lever").id]
     assert 20.0 < -d.qfrc_passive[lever_dof] / 0.07 < 40.0  # the spring's force 7 cm out on the bar
+    d.qpos[task.hinge_q] = 1.3
+    mujoco.mj_forward(sim.model, d)
+    assert not task.stage_conditions(sim)[3]  # open past 1.1 rad, but not by the hand: no Push
     d.qpos[task.lever_q] = 0.0
     d.qpos[task.hinge_q] = 0.0
     task.step_physics(sim)
