@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fwbc.compensation.chain import SHIPPED
+from fwbc.data.checkpoint import shipped
 from fwbc.data.stream import read_stream
 from fwbc.estimation.hsr_force import HSRForce
 from fwbc.runtime.demo import estimated_force_n
@@ -27,7 +27,7 @@ def errors(st: dict, tau: np.ndarray) -> tuple[float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--checkpoint", default=str(SHIPPED / "hsr_force"))
+    ap.add_argument("--checkpoint", default=str(shipped("hsr_force")))
     ap.add_argument("--seed", type=int, default=9001)
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:

@@ -12,14 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
+from fwbc.data.checkpoint import SHIPPED, shipped
 from fwbc.data.stream import read_stream
 from fwbc.estimation.features import free_motion_mask
 from fwbc.estimation.gmo_si import GMOSI, identify
 from fwbc.estimation.hsr_force import HSRForce
 from fwbc.estimation.replay import samples_from_stream
 from fwbc.runtime.record import record
-
-SHIPPED = Path(__file__).resolve().parents[1] / "src" / "fwbc" / "estimation" / "checkpoints"
 
 
 def time_steps(est, samples) -> list[float]:
@@ -34,18 +33,14 @@ def time_steps(est, samples) -> list[float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--checkpoint", default=str(SHIPPED / "hsr_force"))
+    ap.add_argument("--checkpoint", default=str(shipped("hsr_force")))
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         st = read_stream(record("touch", 10.0, 0, tmp, progress=False).stream_path)
         ex = read_stream(record("excite", 10.0, 1, Path(tmp) / "ex", progress=False).stream_path)
     samples = list(samples_from_stream(st))
     hsr = HSRForce.load(a.checkpoint)
-    gmo = (
-        GMOSI.load(SHIPPED / "gmo_si")
-        if (SHIPPED / "gmo_si").exists()
-        else GMOSI(identify([ex], [free_motion_mask(ex)]))
-    )
+    gmo = GMOSI.load(shipped("gmo_si")) if SHIPPED["gmo_si"].exists() else GMOSI(identify([ex], [free_motion_mask(ex)]))
     print(f"per 200 Hz step, µs, {len(samples)} steps, one core:   median     p99")
     for name, est in (("HSR-Force", hsr), ("GMO-SI", gmo)):
         t = time_steps(est, samples)

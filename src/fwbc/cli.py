@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fwbc.data.checkpoint import shipped
+
 
 def _record(args: argparse.Namespace) -> int:
     from fwbc.data.stream import read_stream
@@ -177,9 +179,6 @@ def _data_info(args: argparse.Namespace) -> int:
     return 0
 
 
-SHIPPED_HSR_FORCE = Path(__file__).parent / "estimation" / "checkpoints" / "hsr_force"
-
-
 def _estimator_train(args: argparse.Namespace) -> int:
     from fwbc.estimation.pipeline import train_all
 
@@ -236,7 +235,7 @@ def _estimator_run(args: argparse.Namespace) -> int:
     from fwbc.interaction import WrenchProjector, contact_descriptor_batch
 
     st = read_stream(args.stream)
-    ck = Path(args.checkpoint) if args.checkpoint else SHIPPED_HSR_FORCE
+    ck = Path(args.checkpoint) if args.checkpoint else shipped("hsr_force")
     if args.estimator == "hsr_force":
         out = HSRForce.load(ck).run(st)
     elif args.estimator == "gmo_si":
@@ -273,9 +272,6 @@ def _estimator_run(args: argparse.Namespace) -> int:
     return 0
 
 
-SHIPPED_GENERATOR = Path(__file__).parent / "estimation" / "checkpoints" / "compensation"
-
-
 def _compensation_train(args: argparse.Namespace) -> int:
     import json
 
@@ -283,7 +279,7 @@ def _compensation_train(args: argparse.Namespace) -> int:
     from fwbc.compensation.training import train_and_eval
     from fwbc.estimation.hsr_force import HSRForce
 
-    est = HSRForce.load(args.estimator or SHIPPED_HSR_FORCE)
+    est = HSRForce.load(args.estimator or shipped("hsr_force"))
     res = train_and_eval(args.data, est, args.out, load=args.load, cfg=GeneratorConfig(seed=args.seed))
     print(json.dumps(res, indent=2))
     print(f"generator checkpoint: {args.out}")

@@ -1,16 +1,17 @@
 import numpy as np
 import pytest
 
+from fwbc.data.checkpoint import shipped
 from fwbc.data.stream import read_stream
 from fwbc.estimation.hsr_force import HSRForce
-from fwbc.policy.data import SHIPPED_HSR_FORCE, PolicyDataError, PolicyDataset, episode_histories, split_episodes
+from fwbc.policy.data import PolicyDataError, PolicyDataset, episode_histories, split_episodes
 
 
 def test_estimated_history_is_causal(policy_dataset):
     """Changing the stream after a frame's time leaves that frame's force history unchanged, and the
     newest sample is the latest tick not after the frame."""
     st = read_stream(next((policy_dataset / "stream").glob("*.parquet")))
-    est = HSRForce.load(SHIPPED_HSR_FORCE)
+    est = HSRForce.load(shipped("hsr_force"))
     frames_t = np.arange(0.2, st["t_s"][-1], 1 / 15)
     v0, m0 = episode_histories(est, st, frames_t)
     cut = len(frames_t) // 2

@@ -3,14 +3,15 @@
 import pytest
 import torch
 
+from fwbc.data.checkpoint import shipped
 from fwbc.policy.data import PolicyDataset
-from fwbc.policy.train import SHIPPED_DIR, load_policy
+from fwbc.policy.train import load_policy
 
 
 @pytest.mark.parametrize("source", ["none", "estimated", "gt"])
 def test_shipped_tiny_policy_predicts_a_chunk(source, policy_dataset):
     policy, pre, post = load_policy(f"tiny_{source}")
-    assert (SHIPPED_DIR / f"tiny_{source}" / "model.safetensors").stat().st_size < 8 * 2**20
+    assert (shipped(f"tiny_{source}") / "model.safetensors").stat().st_size < 8 * 2**20
     cfg = policy.config
     assert cfg.force_source == source and cfg.size_preset == "tiny"
     if source != "none":

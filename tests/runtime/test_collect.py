@@ -63,13 +63,13 @@ def test_live_observation_equals_the_training_frame(dataset, tmp_path):
     that `fwbc.policy.data` rebuilds from the stream (≤ 1e-6, mask exactly)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from fwbc.compensation.chain import SHIPPED
+    from fwbc.data.checkpoint import shipped
     from fwbc.estimation.hsr_force import HSRForce
     from fwbc.policy.data import estimated_histories
 
     row = read_manifest(dataset)[0]
     live = run_episode(
-        row["task"], 0, row["seed"], tmp_path, cameras=True, image_px=48, estimator=HSRForce.load(SHIPPED / "hsr_force")
+        row["task"], 0, row["seed"], tmp_path, cameras=True, image_px=48, estimator=HSRForce.load(shipped("hsr_force"))
     )
     assert live.n_ticks == row["n_ticks"]
     fr = np.load(tmp_path / live.frames)

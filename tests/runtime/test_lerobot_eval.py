@@ -7,13 +7,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-from fwbc.policy.train import SHIPPED_DIR
+from fwbc.data.checkpoint import shipped
 
 
 def test_lerobot_eval_runs_the_shipped_policy_on_the_fwbc_env(tmp_path):
     exe = Path(sys.executable).with_name("lerobot-eval")
     cmd = [str(exe), "--env.type=fwbc", "--env.task=door", "--env.episode_seconds=1.0"]
-    cmd += [f"--policy.path={SHIPPED_DIR / 'tiny_estimated'}", "--policy.device=cpu"]
+    cmd += [f"--policy.path={shipped('tiny_estimated')}", "--policy.device=cpu"]
     cmd += ["--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={tmp_path / 'eval'}"]
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)

@@ -9,8 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from fwbc.compensation.chain import SHIPPED, CompensationChain
+from fwbc.compensation.chain import CompensationChain
 from fwbc.compensation.shaper import NOMINAL_DT_S
+from fwbc.data.checkpoint import shipped
 from fwbc.data.stream import read_stream
 from fwbc.estimation.hsr_force import HSRForce
 from fwbc.runtime.record import record
@@ -21,7 +22,7 @@ def test_live_estimates_equal_batch_on_the_recorded_stream(tmp_path):
     res = record("push", 3.0, 2, tmp_path, push_n=-40.0, compensation="on", progress=False)
     st = read_stream(res.stream_path)
     assert st["est_valid"].all() and np.all(st["est_age_s"] == 0.0)
-    batch = HSRForce.load(SHIPPED / "hsr_force").run(st)  # what `fwbc estimator run` computes
+    batch = HSRForce.load(shipped("hsr_force")).run(st)  # what `fwbc estimator run` computes
     np.testing.assert_allclose(st["tau_ext_hat"], batch["tau_ext_hat"], atol=1e-9, rtol=0)
     np.testing.assert_allclose(st["est_alpha"], batch["alpha"], atol=1e-9, rtol=0)
     # every column is what the live sample held: τ_cmd is the previous tick's command

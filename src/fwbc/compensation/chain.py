@@ -10,16 +10,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from fwbc.compensation.generator import Generator, PostureReference, generator_inputs
 from fwbc.compensation.shaper import Shaper, ShaperConfig, ShaperOutput, inputs_valid
+from fwbc.data.checkpoint import shipped
 from fwbc.interaction import ContactDescriptor, WrenchProjector, contact_descriptor_batch
 from fwbc.robot.interface import ProprioSample
-
-SHIPPED = Path(__file__).resolve().parent.parent / "estimation" / "checkpoints"
 
 
 @dataclass
@@ -44,7 +42,7 @@ class CompensationChain:
     def shipped(cls) -> CompensationChain:
         from fwbc.estimation.hsr_force import HSRForce
 
-        return cls(Generator.load(SHIPPED / "compensation"), HSRForce.load(SHIPPED / "hsr_force"))
+        return cls(Generator.load(shipped("generator")), HSRForce.load(shipped("hsr_force")))
 
     def reset(self) -> None:
         if self.est is not None:

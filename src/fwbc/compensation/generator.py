@@ -14,7 +14,6 @@ push shows as a deviation instead of being absorbed into the reference.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import asdict, dataclass
@@ -22,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
 from torch import nn
 
 from fwbc.control.wbc import roll_pitch_from_quat_wxyz
+from fwbc.data.checkpoint import config_from, load_state_strict, read_checkpoint, save_checkpoint
 
 IN_DIM = 6 + 5 + 3
 GATE_DIM = 3
@@ -121,26 +120,15 @@ class Generator:
             )
         return out.numpy().astype(np.float64)
 
+    # ---- checkpoints (fwbc.data.checkpoint): config.json + model.safetensors
     def save(self, path: str | os.PathLike) -> Path:
-        out = Path(path)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(json.dumps({"model": self.name, **asdict(self.net.cfg)}, indent=2))
-        save_file({k: v.contiguous() for k, v in self.net.state_dict().items()}, str(out / "model.safetensors"))
-        return out
+        return save_checkpoint(path, self.name, asdict(self.net.cfg), self.net.state_dict())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Generator:
-        from fwbc.estimation.hsr_force import CheckpointError
-
-        p = Path(path)
-        if not (p / "config.json").exists() or not (p / "model.safetensors").exists():
-            raise CheckpointError(f"{p}: not a compensation generator checkpoint")
-        raw = json.loads((p / "config.json").read_text())
-        if raw.pop("model", None) != cls.name:
-            raise CheckpointError(f"{p}: not a compensation generator checkpoint")
-        raw["r_max"] = tuple(raw["r_max"])
-        net = GeneratorNet(GeneratorConfig(**raw))
-        net.load_state_dict(load_file(str(p / "model.safetensors")))
+        ck = read_checkpoint(path, cls.name)
+        net = GeneratorNet(config_from(GeneratorConfig, ck.config, ck.folder))
+        load_state_strict(net, ck.tensors, ck.folder)
         return cls(net)
 
 

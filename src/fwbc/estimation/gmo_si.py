@@ -21,7 +21,6 @@ so ṙ = K_O (τ_ext − r): r estimates the external joint torque (gt conventio
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -31,8 +30,9 @@ import pinocchio as pin
 import scipy.linalg
 import scipy.signal
 
+from fwbc.data.checkpoint import CheckpointError, config_from, read_checkpoint, save_checkpoint
 from fwbc.estimation.features import arm_model
-from fwbc.estimation.hsr_force import EstimatorOutput
+from fwbc.estimation.output import EstimatorOutput
 from fwbc.robot.interface import ProprioSample
 
 CONTROL_DT_S = 0.005
@@ -112,6 +112,9 @@ def identify(
     return IdentifiedModel(base, params, scale, rmse, rank)
 
 
+IDENTIFICATION = "identification.json"  # the identified base parameters (side file of the checkpoint)
+
+
 class GMOSI:
     name = "gmo_si"
 
@@ -179,25 +182,25 @@ class GMOSI:
             "valid": np.array([o.valid for o in outs]),
         }
 
+    # ---- checkpoints (fwbc.data.checkpoint): config.json + identification.json (no tensors)
     def save(self, path: str | os.PathLike) -> Path:
-        out = Path(path)
-        out.mkdir(parents=True, exist_ok=True)
-        d = {
-            "estimator": self.name,
-            "config": asdict(self.cfg),
+        ident = {
             "base_columns": self.ident.base_columns.tolist(),
             "params": self.ident.params.tolist(),
             "column_scale": self.ident.column_scale.tolist(),
             "rmse_nm": self.ident.rmse_nm,
             "rank": self.ident.rank,
         }
-        (out / "gmo_si.json").write_text(json.dumps(d))
-        return out
+        return save_checkpoint(path, self.name, asdict(self.cfg), side={IDENTIFICATION: ident})
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> GMOSI:
-        d = json.loads((Path(path) / "gmo_si.json").read_text())
-        ident = IdentifiedModel(
-            np.array(d["base_columns"]), np.array(d["params"]), np.array(d["column_scale"]), d["rmse_nm"], d["rank"]
-        )
-        return cls(ident, GMOConfig(**d["config"]))
+        ck = read_checkpoint(path, cls.name, tensors=False, side=(IDENTIFICATION,))
+        d = ck.side[IDENTIFICATION]
+        try:
+            ident = IdentifiedModel(
+                np.array(d["base_columns"]), np.array(d["params"]), np.array(d["column_scale"]), d["rmse_nm"], d["rank"]
+            )
+        except (KeyError, TypeError) as e:
+            raise CheckpointError(f"{ck.folder / IDENTIFICATION}: incomplete ({e!r})") from e
+        return cls(ident, config_from(GMOConfig, ck.config, ck.folder))

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import collections
 import copy
-import json
 import math
 import os
 from dataclasses import asdict, dataclass
@@ -35,10 +34,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
 from torch import nn
 from tqdm import tqdm
 
+from fwbc.data.checkpoint import CheckpointError, config_from, load_state_strict, read_checkpoint, save_checkpoint
 from fwbc.estimation.features import (
     HIST_DIM,
     STATE_DIM,
@@ -48,9 +47,8 @@ from fwbc.estimation.features import (
     features_from_stream,
     free_motion_mask,
 )
+from fwbc.estimation.output import EstimatorOutput
 from fwbc.robot.interface import ProprioSample
-
-ROBOT_ID = "fwbc_m20_arm_sim"
 
 
 @dataclass(frozen=True)
@@ -66,13 +64,8 @@ class HSRForceConfig:
     gate_hi_factor: float = 1.6  # z_hi = factor · z_lo
     gate_scale_quantile: float = 0.68  # σ_j(v): this quantile line of |r_j| against ‖q̇‖
     hist_delay_ticks: int = 1  # the history expert reads τ_meas this many ticks late
-    robot: str = ROBOT_ID
     hist_dim: int = HIST_DIM
     state_dim: int = STATE_DIM
-
-
-class CheckpointError(ValueError):
-    """A checkpoint is missing, incomplete, or for another robot / feature layout."""
 
 
 class Expert(nn.Module):
@@ -143,13 +136,6 @@ def combine(
         raise ValueError(f"unknown mode {mode!r}")
     t_free = (1 - alpha)[..., None] * t_hist + alpha[..., None] * t_state
     return t_free - tau_meas, alpha
-
-
-@dataclass
-class EstimatorOutput:
-    tau_ext_nm: np.ndarray  # (6,), gt convention; NaN when invalid
-    alpha: float
-    valid: bool
 
 
 class _LSTMCellNp:
@@ -253,42 +239,26 @@ class HSRForce:
         tau[valid], alpha[valid] = self.combine(sub["arm_tau_meas"], th, ts, sub["arm_dq"])
         return {"tau_ext_hat": tau, "alpha": alpha, "valid": valid}
 
-    # ---- checkpoints: config.json + model.safetensors + normalization.json (no pickle)
+    # ---- checkpoints (fwbc.data.checkpoint): config.json + model.safetensors + normalization.json
     def save(self, path: str | os.PathLike) -> Path:
-        out = Path(path)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(json.dumps({"estimator": self.name, **asdict(self.cfg)}, indent=2))
-        tensors = {k: v.detach().float().contiguous() for k, v in self.net.state_dict().items()}
-        save_file(tensors, str(out / "model.safetensors"))
-        norm = {k: self.net.state_dict()[k].tolist() for k in self.net.state_dict() if k.endswith(("_mean", "_std"))}
+        sd = self.net.state_dict()
+        norm = {k: sd[k].tolist() for k in sd if k.endswith(("_mean", "_std"))}  # for people; load reads the tensors
         norm["gate_z_lo_hi"] = [self.z_lo, self.z_hi]
         norm["gate_sigma_a_b"] = self.gate_scale.tolist()
-        (out / "normalization.json").write_text(json.dumps(norm, indent=2))
-        return out
+        tensors = {k: v.float() for k, v in sd.items()}
+        return save_checkpoint(path, self.name, asdict(self.cfg), tensors, {"normalization.json": norm})
 
     @classmethod
     def load(cls, path: str | os.PathLike, mode: str = "gate") -> HSRForce:
-        p = Path(path)
-        for f in ("config.json", "model.safetensors"):
-            if not (p / f).exists():
-                raise CheckpointError(f"{p}: not an HSR-Force checkpoint (missing {f})")
-        raw = json.loads((p / "config.json").read_text())
-        if raw.pop("estimator", None) != cls.name:
-            raise CheckpointError(f"{p}: checkpoint is not an HSR-Force estimator")
-        cfg = HSRForceConfig(**raw)
-        if cfg.robot != ROBOT_ID or (cfg.hist_dim, cfg.state_dim) != (HIST_DIM, STATE_DIM):
+        ck = read_checkpoint(path, cls.name)
+        cfg = config_from(HSRForceConfig, ck.config, ck.folder)
+        if (cfg.hist_dim, cfg.state_dim) != (HIST_DIM, STATE_DIM):
             raise CheckpointError(
-                f"{p}: checkpoint for robot {cfg.robot!r} with features "
-                f"{cfg.hist_dim}/{cfg.state_dim}, this robot is {ROBOT_ID!r} {HIST_DIM}/{STATE_DIM}"
+                f"{ck.folder}: checkpoint for features {cfg.hist_dim}/{cfg.state_dim}, "
+                f"this version computes {HIST_DIM}/{STATE_DIM}"
             )
         net = HSRForceNet(cfg).double()
-        try:
-            state = load_file(str(p / "model.safetensors"))
-        except Exception as e:  # truncated or corrupt file
-            raise CheckpointError(f"{p / 'model.safetensors'}: unreadable ({e})") from e
-        missing, unexpected = net.load_state_dict({k: v.double() for k, v in state.items()}, strict=False)
-        if missing or unexpected:
-            raise CheckpointError(f"{p}: checkpoint keys do not match (missing {missing}, unexpected {unexpected})")
+        load_state_strict(net, ck.tensors, ck.folder)
         return cls(net, mode)
 
 

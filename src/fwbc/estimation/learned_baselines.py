@@ -14,17 +14,16 @@ It has no joint-torque output (dashes in the torque columns of the table).
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
 from torch import nn
 from tqdm import tqdm
 
+from fwbc.data.checkpoint import config_from, load_state_strict, read_checkpoint, save_checkpoint
 from fwbc.estimation.features import free_motion_mask, gravity_dir_b
 
 GRAVITY = 9.81
@@ -205,22 +204,11 @@ def train_dfmlp(
 
 
 def _save(net: nn.Module, name: str, cfg, path) -> Path:
-    out = Path(path)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps({"estimator": name, **asdict(cfg)}, indent=2))
-    save_file({k: v.contiguous() for k, v in net.state_dict().items()}, str(out / "model.safetensors"))
-    return out
+    return save_checkpoint(path, name, asdict(cfg), net.state_dict())
 
 
 def _load(net_cls, cfg_cls, name: str, path: str | os.PathLike):
-    from fwbc.estimation.hsr_force import CheckpointError
-
-    p = Path(path)
-    if not (p / "config.json").exists() or not (p / "model.safetensors").exists():
-        raise CheckpointError(f"{p}: not a {name} checkpoint")
-    raw = json.loads((p / "config.json").read_text())
-    if raw.pop("estimator", None) != name:
-        raise CheckpointError(f"{p}: not a {name} checkpoint")
-    net = net_cls(cfg_cls(**raw))
-    net.load_state_dict(load_file(str(p / "model.safetensors")))
+    ck = read_checkpoint(path, name)
+    net = net_cls(config_from(cfg_cls, ck.config, ck.folder))
+    load_state_strict(net, ck.tensors, ck.folder)
     return net

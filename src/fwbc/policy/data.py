@@ -21,12 +21,12 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from fwbc.data.checkpoint import shipped
 from fwbc.data.collect import load_frames, read_manifest
 from fwbc.data.stream import read_stream
 from fwbc.interaction.buffer import histories_at
 from fwbc.interaction.descriptor import contact_descriptor_batch
 
-SHIPPED_HSR_FORCE = Path(__file__).resolve().parent.parent / "estimation" / "checkpoints" / "hsr_force"
 EST_KEY, EST_MASK = "observation.interaction_est", "observation.interaction_est_mask"
 
 
@@ -53,7 +53,7 @@ def estimated_histories(data_dir: str | os.PathLike, estimator: str | os.PathLik
     from fwbc.estimation.hsr_force import HSRForce
 
     root = Path(data_dir)
-    ck = Path(estimator) if estimator else SHIPPED_HSR_FORCE
+    ck = Path(estimator) if estimator else shipped("hsr_force")
     cache = root / "interaction_est" / f"{_estimator_tag(ck)}.npz"
     rows = read_manifest(root)
     if not rows:

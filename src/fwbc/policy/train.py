@@ -27,11 +27,11 @@ import torch
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
+from fwbc.data.checkpoint import SHIPPED, shipped
 from fwbc.policy.configuration_pi05_force import PI05ForceConfig, force_keys, tiny_config
 from fwbc.policy.data import PolicyDataset, split_episodes, train_stats
 
 ACTION_GROUPS = {"arm": list(range(0, 6)), "gripper": [6], "base": [7, 8, 9]}
-SHIPPED_DIR = Path(__file__).resolve().parent / "checkpoints"  # tiny_{none,estimated,gt}/
 
 
 @dataclass
@@ -134,8 +134,8 @@ def load_policy(checkpoint: str | os.PathLike):
     from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
 
     p = Path(checkpoint)
-    if not p.exists() and (SHIPPED_DIR / str(checkpoint)).exists():
-        p = SHIPPED_DIR / str(checkpoint)
+    if not p.exists() and str(checkpoint) in SHIPPED:
+        p = shipped(str(checkpoint))
     for cand in (p, p / "pretrained_model", p / "last" / "pretrained_model"):
         if (cand / "model.safetensors").exists() and (cand / "dataset_stats.safetensors").exists():
             p = cand

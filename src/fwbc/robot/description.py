@@ -18,6 +18,7 @@ STEER_JOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_steer" for leg in LEG_NAMES)
 WHEEL_JOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_wheel" for leg in LEG_NAMES)
 GRIPPER_JOINT_NAMES: tuple[str, ...] = ("gripper_left", "gripper_right")
 
+ROBOT_ID = "fwbc_m20_arm_sim"  # written into every checkpoint; a checkpoint for another robot is refused
 EE_SITE = "ee"  # end-effector control frame E (between the fingertips)
 BODY_FRAME_BODY = "base"  # body frame B = the base body's frame (origin at the base centre)
 IMU_SITE = "imu"

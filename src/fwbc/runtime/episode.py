@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from fwbc.control.wbc import WBC, WBCConfig
+from fwbc.data.checkpoint import shipped
 from fwbc.data.collect import EpisodeSummary
 from fwbc.runtime.actors import LocalPolicy, PolicyActor, ReplayActor, hold_action, operator_actor
 from fwbc.runtime.faults import FaultyEstimator, FaultyPolicy, FaultyRobot, plan_faults
@@ -224,14 +225,14 @@ def rollout(
     """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
     estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
     log). Returns (and writes to OUT/rollout_ep_N.json) the episode's summary."""
-    from fwbc.compensation.chain import SHIPPED, CompensationChain
+    from fwbc.compensation.chain import CompensationChain
     from fwbc.estimation.hsr_force import HSRForce
 
     infer = infer or make_policy(policy, seed, rtc=rtc, api_key=api_key)
     spec = infer.spec
     task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config)
     chain = CompensationChain.shipped() if compensation != "off" else None
-    est = chain.est if chain is not None else HSRForce.load(SHIPPED / "hsr_force")
+    est = chain.est if chain is not None else HSRForce.load(shipped("hsr_force"))
     seconds = task.max_seconds if max_seconds is None else max_seconds
     robot = sim
     fault_plan = plan_faults(faults, seed, seconds) if faults else []
