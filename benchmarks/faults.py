@@ -14,14 +14,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from fwbc.compensation.shaper import NOMINAL_DT_S, ShaperConfig
+from fwbc.compensation.shaper import ShaperConfig
 from fwbc.data.stream import read_stream
 from fwbc.eval.trials import TrialLog
+from fwbc.robot.interface import CONTROL_DT_S
 from fwbc.runtime.actors import LocalPolicy
 from fwbc.runtime.episode import rollout
 from fwbc.runtime.faults import FAULTS
 
-SLEW = np.array(ShaperConfig().slew_per_s) * NOMINAL_DT_S
+SLEW = np.array(ShaperConfig().slew_per_s) * CONTROL_DT_S
 SEED0 = 6000
 
 

@@ -200,8 +200,8 @@ def _estimator_eval(args: argparse.Namespace) -> int:
 
     from fwbc.data.stream import read_stream
     from fwbc.estimation.hsr_force import HSRForce
+    from fwbc.estimation.metrics import latex_table, markdown_table
     from fwbc.estimation.pipeline import evaluate
-    from fwbc.eval.estimator_metrics import latex_table, markdown_table
     from fwbc.eval.plots import plot_door_estimate
 
     res = evaluate(

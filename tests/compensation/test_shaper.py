@@ -4,7 +4,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fwbc.compensation.shaper import NOMINAL_DT_S, Shaper, ShaperConfig, inputs_valid
+from fwbc.compensation.shaper import Shaper, ShaperConfig, inputs_valid
+from fwbc.robot.interface import CONTROL_DT_S
 
 CFG = ShaperConfig()
 wild = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-5, 5))
@@ -17,7 +18,7 @@ def sequences(draw):
     steps = []
     t = 0.0
     for _ in range(n):
-        t += draw(st.sampled_from([NOMINAL_DT_S] * 6 + [0.0, 0.02, 0.3, -0.01]))
+        t += draw(st.sampled_from([CONTROL_DT_S] * 6 + [0.0, 0.02, 0.3, -0.01]))
         steps.append(
             (
                 draw(st.one_of(st.just(t), st.just(float("nan")))),
@@ -50,23 +51,23 @@ def test_bounded_finite_rate_limited(seq):
 def test_staleness_ramps_to_zero_without_a_jump(r, u):
     sh = Shaper(CFG)
     for k in range(200):
-        sh.step(k * NOMINAL_DT_S, r, u, 0.0)
+        sh.step(k * CONTROL_DT_S, r, u, 0.0)
     before = sh.state.r.copy()
-    ramp = int(np.max(np.array(CFG.r_max) / (np.array(CFG.slew_per_s) * NOMINAL_DT_S))) + 1
-    outs = [sh.step((200 + k) * NOMINAL_DT_S, r, u, 1.0) for k in range(ramp)]  # stale estimate
+    ramp = int(np.max(np.array(CFG.r_max) / (np.array(CFG.slew_per_s) * CONTROL_DT_S))) + 1
+    outs = [sh.step((200 + k) * CONTROL_DT_S, r, u, 1.0) for k in range(ramp)]  # stale estimate
     steps = np.diff(np.vstack([before] + [o.residual for o in outs]), axis=0)
-    assert np.all(np.abs(steps) <= np.array(CFG.slew_per_s) * NOMINAL_DT_S + 1e-12)
+    assert np.all(np.abs(steps) <= np.array(CFG.slew_per_s) * CONTROL_DT_S + 1e-12)
     assert np.all(outs[-1].residual == 0.0) and outs[-1].gated
 
 
 def test_deadband_lowpass_and_headroom():
     sh = Shaper(CFG)
     for k in range(400):
-        out = sh.step(k * NOMINAL_DT_S, [0.004, 0.0, 0.0], [0.0, 0.0, 0.0], 0.0)
+        out = sh.step(k * CONTROL_DT_S, [0.004, 0.0, 0.0], [0.0, 0.0, 0.0], 0.0)
     assert np.all(out.residual == 0.0)  # inside the deadband
     sh.reset()
     for k in range(400):
-        out = sh.step(k * NOMINAL_DT_S, [0.1, 0.0, 0.0], [0.98, 0.0, 0.0], 0.0)
+        out = sh.step(k * CONTROL_DT_S, [0.1, 0.0, 0.0], [0.98, 0.0, 0.0], 0.0)
     assert abs(out.u_exec[0] - 1.0) < 1e-9 and out.residual[0] <= 0.02 + 1e-9  # headroom to the 1 m/s limit
     sh.reset()
     first = sh.step(0.0, [0.1, 0, 0], [0, 0, 0], 0.0).residual[0]

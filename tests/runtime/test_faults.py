@@ -7,15 +7,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from fwbc.compensation.shaper import NOMINAL_DT_S, ShaperConfig
+from fwbc.compensation.shaper import ShaperConfig
 from fwbc.control.wbc import WBCConfig
 from fwbc.data.stream import read_stream
+from fwbc.robot.interface import CONTROL_DT_S
 from fwbc.runtime.actors import LocalPolicy
 from fwbc.runtime.episode import rollout
 from fwbc.runtime.faults import FAULTS, plan_faults
 
 LIMITS = np.array([WBCConfig().vx_limit_mps, WBCConfig().vy_limit_mps, WBCConfig().wz_limit_rps])
-SLEW = np.array(ShaperConfig().slew_per_s) * NOMINAL_DT_S
+SLEW = np.array(ShaperConfig().slew_per_s) * CONTROL_DT_S
 REACTION = {
     "torque_dropout": "estimator input invalid",
     "imu_freeze": "IMU frozen",

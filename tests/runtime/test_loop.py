@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from fwbc.compensation.chain import CompensationChain
-from fwbc.compensation.shaper import NOMINAL_DT_S
 from fwbc.data.checkpoint import shipped
 from fwbc.data.stream import read_stream
 from fwbc.estimation.hsr_force import HSRForce
+from fwbc.robot.interface import CONTROL_DT_S
 from fwbc.runtime.record import record
 from fwbc.sim.config import SensorEffects, SimConfig
 
@@ -58,7 +58,7 @@ def test_estimator_crash_ramps_compensation_to_zero_and_the_episode_goes_on(tmp_
     assert all(e.startswith("estimator raised RuntimeError") for e in st["event"][after])
     r = st["comp_residual"]
     assert np.abs(r[~after]).max() > 0.01
-    slew = np.array(chain.shaper.cfg.slew_per_s) * NOMINAL_DT_S
+    slew = np.array(chain.shaper.cfg.slew_per_s) * CONTROL_DT_S
     assert np.all(np.abs(np.diff(r, axis=0)) <= slew + 1e-12)  # never a jump
     assert np.all(r[st["t_s"] >= 2.5] == 0.0)  # at zero within the ramp time
     assert np.all(np.isfinite(st["base_cmd_exec"]))

@@ -25,6 +25,7 @@ from torch import nn
 
 from fwbc.control.wbc import roll_pitch_from_quat_wxyz
 from fwbc.data.checkpoint import config_from, load_state_strict, read_checkpoint, save_checkpoint
+from fwbc.robot.interface import CONTROL_DT_S
 
 IN_DIM = 6 + 5 + 3
 GATE_DIM = 3
@@ -50,7 +51,7 @@ class PostureReference:
     def reset(self) -> None:
         self.ref: np.ndarray | None = None
 
-    def step(self, quat_wxyz: np.ndarray, gyro: np.ndarray, s_contact: float, dt: float = 0.005) -> np.ndarray:
+    def step(self, quat_wxyz: np.ndarray, gyro: np.ndarray, s_contact: float, dt: float = CONTROL_DT_S) -> np.ndarray:
         rp = np.array(roll_pitch_from_quat_wxyz(quat_wxyz))
         if self.ref is None:
             self.ref = rp.copy()

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-NOMINAL_DT_S = 0.005
+from fwbc.robot.interface import CONTROL_DT_S
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ class Shaper:
     ) -> ShaperOutput:
         cfg, st = self.cfg, self.state
         # Δt from the timestamps; a gap, a repeat or garbage falls back to the nominal tick
-        dt = NOMINAL_DT_S
+        dt = CONTROL_DT_S
         t = float(t_s) if _finite(t_s) else None
         if t is not None and st.t_last is not None and 0 < t - st.t_last <= 0.1:
             dt = t - st.t_last

@@ -30,7 +30,7 @@ from fwbc.robot.description import (
     RobotFigures,
     leg_signs,
 )
-from fwbc.robot.interface import JointCommand, ProprioSample
+from fwbc.robot.interface import CONTROL_DT_S, JointCommand, ProprioSample
 from fwbc.robot.kinematics import leg_ik_sagittal
 from fwbc.robot.pin_model import PinRobot, quat_wxyz_to_xyzw
 
@@ -162,7 +162,7 @@ class WBC:
     def step(self, s: ProprioSample, cmd: WBCCommand) -> JointCommand:
         cmd.validate()
         cfg, fig, lg = self.cfg, self.fig, self.fig.legs
-        dt = 1.0 / 200.0
+        dt = CONTROL_DT_S
         # ---- state for the nominal model (base position is irrelevant for g and J)
         q = self._q
         q[3:7] = quat_wxyz_to_xyzw(s.imu_quat_wxyz)

@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fwbc.robot.interface import POLICY_HZ  # noqa: F401  (the dataset's frame rate, re-exported)
 from fwbc.robot.kinematics import leg_fk_sagittal
 
 CAMERAS = ("base", "hand", "third")
-POLICY_HZ = 15
 
 STATE_NAMES = [
     *(f"arm_q_{i}" for i in range(1, 7)),

@@ -24,13 +24,12 @@ import numpy as np
 import pinocchio as pin
 
 from fwbc.robot.description import ARM_JOINT_NAMES
-from fwbc.robot.interface import ProprioSample
+from fwbc.robot.interface import CONTROL_DT_S, ProprioSample  # noqa: F401  (CONTROL_DT_S re-exported)
 from fwbc.robot.pin_model import PinRobot
 
 HIST_DIM = 30
 STATE_DIM = 45
 STATE_DQ_COLS = (6, 12)  # q̇ inside the state features (after q)
-CONTROL_DT_S = 0.005  # the stream's 200 Hz tick
 ACC_LPF_HZ = 15.0
 ACC_LPF_BETA = float(np.exp(-2 * np.pi * ACC_LPF_HZ * CONTROL_DT_S))  # y_t = β y_(t−1) + (1 − β) x_t
 

@@ -33,9 +33,7 @@ import scipy.signal
 from fwbc.data.checkpoint import CheckpointError, config_from, read_checkpoint, save_checkpoint
 from fwbc.estimation.features import arm_model
 from fwbc.estimation.output import EstimatorOutput
-from fwbc.robot.interface import ProprioSample
-
-CONTROL_DT_S = 0.005
+from fwbc.robot.interface import CONTROL_DT_S, CONTROL_HZ, ProprioSample
 
 
 @dataclass(frozen=True)
@@ -65,7 +63,7 @@ class ArmRegressor:
         )
 
 
-def _lowpass(x: np.ndarray, hz: float, fs: float = 200.0) -> np.ndarray:
+def _lowpass(x: np.ndarray, hz: float, fs: float = CONTROL_HZ) -> np.ndarray:
     b, a = scipy.signal.butter(2, hz / (fs / 2))
     return scipy.signal.filtfilt(b, a, x, axis=0)
 

@@ -19,7 +19,7 @@ from fwbc.estimation.features import free_motion_mask
 from fwbc.estimation.gmo_si import GMOSI, identify
 from fwbc.estimation.hsr_force import HSRForce, HSRForceConfig, train_hsr_force
 from fwbc.estimation.learned_baselines import DFMLP, DFMLPConfig, Next, NextConfig, train_dfmlp, train_next
-from fwbc.eval.estimator_metrics import ForceAdapter, aggregate, episode_metrics, summarise_seeds
+from fwbc.estimation.metrics import ForceAdapter, aggregate, episode_metrics, summarise_seeds
 
 KIND_OF_TASK = {"excite": "excite", "calib": "calib", "touch": "touch", "door": "door", "door_no_closer": "door"}
 

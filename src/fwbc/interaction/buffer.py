@@ -15,10 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+HISTORY_K = 13  # descriptor samples per force history (60 ms at 200 Hz; paper, DESIGN.md §3): defined here only
+
 
 @dataclass(frozen=True)
 class BufferConfig:
-    k: int = 13  # samples per history (60 ms at 200 Hz)
+    k: int = HISTORY_K
     channels: int = 2  # [s, Δs]
     capacity: int = 400  # 2 s at 200 Hz
     stale_after_s: float = 0.025  # newest sample older than this (5 ticks) → stale

@@ -24,10 +24,12 @@ from typing import NamedTuple
 import torch
 from torch import nn
 
+from fwbc.interaction.buffer import HISTORY_K
+
 
 @dataclass(frozen=True)
 class ForceTokenConfig:
-    k: int = 13
+    k: int = HISTORY_K
     channels: int = 2
     gru_hidden: int = 128
     n_tokens: int = 4

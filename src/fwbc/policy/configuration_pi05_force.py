@@ -21,11 +21,12 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pi05.configuration_pi05 import PI05Config
 from lerobot.utils.constants import OBS_STR
 
+from fwbc.interaction.buffer import HISTORY_K
+
 FORCE_SOURCES = ("estimated", "gt", "none")
 SIZE_PRESETS = ("pi05", "tiny")
 INTERACTION_PREFIX = f"{OBS_STR}.interaction"
 TINY_TOKENIZER = "fwbc:tiny"  # resolved to the tokenizer bundled with fwbc (fwbc.policy.tokenizer)
-POLICY_HZ = 15
 
 
 def force_keys(source: str) -> tuple[str, str]:
@@ -41,7 +42,7 @@ def force_keys(source: str) -> tuple[str, str]:
 class PI05ForceConfig(PI05Config):
     size_preset: str = "pi05"
     force_source: str = "estimated"
-    force_k: int = 13
+    force_k: int = HISTORY_K
     force_channels: int = 2
     force_n_tokens: int = 4
     force_gru_hidden: int = 128

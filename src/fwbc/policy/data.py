@@ -26,6 +26,7 @@ from fwbc.data.collect import load_frames, read_manifest
 from fwbc.data.stream import read_stream
 from fwbc.interaction.buffer import histories_at
 from fwbc.interaction.descriptor import contact_descriptor_batch
+from fwbc.robot.interface import POLICY_HZ
 
 EST_KEY, EST_MASK = "observation.interaction_est", "observation.interaction_est_mask"
 
@@ -114,7 +115,7 @@ class PolicyDataset(torch.utils.data.Dataset):
         chunk_size: int,
         episodes: list[int] | None = None,
         estimator: str | os.PathLike | None = None,
-        fps: int = 15,
+        fps: int = POLICY_HZ,
         progress: bool = True,
         with_estimated: bool = True,
     ):

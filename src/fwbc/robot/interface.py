@@ -13,6 +13,11 @@ from typing import Protocol
 
 import numpy as np
 
+# the rates of the interface (DESIGN.md §3), defined here only
+CONTROL_HZ = 200  # proprioception, estimator, compensation, WBC
+CONTROL_DT_S = 1.0 / CONTROL_HZ
+POLICY_HZ = 15  # policy actions and dataset frames
+
 
 @dataclass
 class ProprioSample:

@@ -18,10 +18,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fwbc.control.action import executed_action
 from fwbc.control.wbc import WBC, WBCCommand
-from fwbc.robot.interface import ProprioSample
-from fwbc.runtime.observation import N_ACTION, PolicyObservation, executed_action, policy_batch
-from fwbc.runtime.spec import POLICY_HZ, PolicySpec, check_compatible
+from fwbc.robot.interface import POLICY_HZ, ProprioSample
+from fwbc.runtime.observation import N_ACTION, PolicyObservation, policy_batch
+from fwbc.runtime.spec import PolicySpec, check_compatible
 
 BASE_DIMS = slice(7, 10)  # the nominal base command (vx, vy, ωz) in the 16-D action
 

@@ -16,11 +16,11 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
+from fwbc.robot.interface import POLICY_HZ
 from fwbc.runtime.actors import ExternalActor
 from fwbc.runtime.episode import hold_action, start_task
 from fwbc.runtime.loop import ControlLoop
 from fwbc.runtime.observation import CAMERAS, N_ACTION, N_STATE, Cameras, PolicyObservation
-from fwbc.runtime.spec import POLICY_HZ
 from fwbc.runtime.tasks import MANIPULATION_TASKS, make_task
 from fwbc.sim.config import SimConfig
 

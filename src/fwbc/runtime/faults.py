@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fwbc.robot.interface import CONTROL_DT_S
+
 SENSOR_FAULTS = ("torque_dropout", "torque_spike", "imu_freeze", "encoder_stuck", "reorder")
 FAULTS = (*SENSOR_FAULTS, "estimator_crash", "policy_stall_50", "policy_stall_200", "policy_stall_1000", "server_drop")
 WINDOW_S = 1.5
@@ -46,7 +48,7 @@ def plan_faults(names: str | list[str], seed: int, episode_s: float) -> list[Fau
         if n not in FAULTS:
             raise ValueError(f"unknown fault {n!r}; choose from {', '.join(FAULTS)}")
         t0 = float(rng.uniform(2.0, 2.0 + 0.4 * max(episode_s - 2.0, 0.0)))
-        dur = 1.0 / 200 if n == "torque_spike" else WINDOW_S
+        dur = CONTROL_DT_S if n == "torque_spike" else WINDOW_S
         out.append(Fault(n, t0, t0 + dur, int(rng.integers(0, 6))))
     return out
 

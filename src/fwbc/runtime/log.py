@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fwbc.control.action import executed_action
 from fwbc.data.stream import StreamWriter
-from fwbc.runtime.observation import executed_action
 
 
 def stream_row(d, world, episode: int, phase: str, payload_kg: float) -> dict:

@@ -25,10 +25,9 @@ from fwbc.compensation.chain import ChainOutput, CompensationChain
 from fwbc.control.wbc import WBC
 from fwbc.interaction import ContactDescriptor, InteractionBuffer
 from fwbc.interaction.buffer import History
-from fwbc.robot.interface import JointCommand, ProprioSample
+from fwbc.robot.interface import POLICY_HZ, JointCommand, ProprioSample
 from fwbc.runtime.actors import TickCommand
 from fwbc.runtime.observation import Cameras, PolicyObservation, policy_state
-from fwbc.runtime.spec import POLICY_HZ
 from fwbc.sim.tasks.base import N_STAGES, StageTracker
 
 # off: u_nom straight to the WBC · on: the learned chain fed the live estimate · gt: the learned

@@ -2,7 +2,7 @@
 by collection (the dataset's frames) and deployment (the policy's inputs), so the two cannot drift.
 
 - `policy_state`: `observation.state` (16,), in `STATE_NAMES` order.
-- `executed_action`: the 16-D `action` of a frame (`ACTION_NAMES`): what the WBC executes this tick.
+- the 16-D `action` of a frame: `fwbc.control.action.executed_action` (the operator uses it too).
 - `Cameras`: offscreen renderings of the three cameras at one size.
 - `PolicyObservation` / `policy_batch`: one frame's inputs in the keys and layout of the dataset
   (LeRobot's `observation.*`), ready for the policy's preprocessor.
@@ -13,9 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
-from fwbc.control.wbc import WBC, roll_pitch_from_quat_wxyz
+from fwbc.control.wbc import roll_pitch_from_quat_wxyz
 from fwbc.data.collect import ACTION_NAMES, CAMERAS, STATE_NAMES, body_height_m
 from fwbc.interaction.buffer import History
 from fwbc.robot.interface import ProprioSample
@@ -30,15 +29,6 @@ def policy_state(s: ProprioSample, base_nom_prev: np.ndarray, figures) -> np.nda
     return np.asarray(
         [*s.arm_q, s.gripper_q, roll, pitch, *s.imu_gyro, *base_nom_prev, body_height_m(s.leg_q, figures)],
         np.float32,
-    )
-
-
-def executed_action(arm_q_des: np.ndarray, gripper_target_m: float, base_cmd_nom: np.ndarray, wbc: WBC) -> np.ndarray:
-    """The frame's `action`: arm joint targets the WBC sent (rad), gripper stroke target (m),
-    nominal base command (m/s, m/s, rad/s), and the E pose those targets give in B (m, axis-angle rad)."""
-    ee = wbc.ee_pose_body(arm_q_des)
-    return np.asarray(
-        [*arm_q_des, gripper_target_m, *base_cmd_nom, *ee.translation, *pin.log3(ee.rotation)], np.float32
     )
 
 

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from fwbc.data.collect import ACTION_NAMES, CAMERAS, POLICY_HZ, STATE_NAMES
+from fwbc.data.collect import ACTION_NAMES, CAMERAS, STATE_NAMES
+from fwbc.robot.interface import POLICY_HZ
 
 
 class PolicySpecError(ValueError):

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from fwbc.interaction import WrenchProjector
+from fwbc.robot.interface import POLICY_HZ
 
 
 class VideoLog:
@@ -69,7 +70,7 @@ class VideoLog:
         write_mp4(self.path, self.frames, fps=15)
 
 
-def write_mp4(path: Path, frames: list[np.ndarray], fps: int = 15) -> Path:
+def write_mp4(path: Path, frames: list[np.ndarray], fps: int = POLICY_HZ) -> Path:
     import av
 
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -11,6 +11,7 @@ import json
 from dataclasses import dataclass, field
 
 from fwbc.robot.description import RobotFigures
+from fwbc.robot.interface import CONTROL_HZ
 from fwbc.robot.mjcf import JointPassive, ServoGains
 
 
@@ -71,7 +72,7 @@ class SimConfig:
     motor: MotorEffects = field(default_factory=MotorEffects)
     sensors: SensorEffects = field(default_factory=SensorEffects)
     randomisation: Randomisation = field(default_factory=Randomisation)
-    control_hz: int = 200
+    control_hz: int = CONTROL_HZ
     physics_dt_s: float = 0.001
 
     @property

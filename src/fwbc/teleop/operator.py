@@ -23,10 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fwbc.control.action import executed_action
 from fwbc.control.wbc import WBC
-from fwbc.robot.interface import ProprioSample
-from fwbc.runtime.observation import executed_action
-from fwbc.runtime.spec import POLICY_HZ
+from fwbc.robot.interface import POLICY_HZ, ProprioSample
 from fwbc.sim.robot_sim import SimRobot
 from fwbc.sim.tasks.base import Task, base_pose, yaw_of
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fwbc.runtime.spec import POLICY_HZ
+from fwbc.robot.interface import POLICY_HZ
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
 from fwbc.sim.tasks.base import base_pose
 from fwbc.sim.tasks.wipe import Wipe

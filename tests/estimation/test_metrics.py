@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from fwbc.eval.estimator_metrics import aggregate, episode_metrics, markdown_table, roc_auc, summarise_seeds
+from fwbc.estimation.metrics import aggregate, episode_metrics, markdown_table, roc_auc, summarise_seeds
 
 
 def test_roc_auc_cases():
