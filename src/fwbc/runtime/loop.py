@@ -31,7 +31,7 @@ from fwbc.runtime.observation import Cameras, PolicyObservation, policy_state
 from fwbc.sim.tasks.base import N_STAGES, StageTracker
 
 # off: u_nom straight to the WBC · on: the learned chain fed the live estimate · gt: the learned
-# chain fed the true load · support: the demonstrator's privileged body support (fwbc.teleop.support)
+# chain fed the true load · support: the demonstrator's privileged body support (fwbc.compensation.support)
 COMPENSATION_MODES = ("off", "on", "gt", "support")
 COS_45 = math.cos(math.radians(45))
 
@@ -116,7 +116,7 @@ class ControlLoop:
         self.robot, self.wbc, self.actor = robot, wbc, actor
         self.world, self.task, self.est, self.chain = world, task, estimator, chain
         if compensation == "support":
-            from fwbc.teleop.support import BodySupport
+            from fwbc.compensation.support import BodySupport
 
             self.support = BodySupport(world, wbc)
         self.compensation, self.cameras, self.frames = compensation, cameras, frames

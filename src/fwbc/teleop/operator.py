@@ -13,7 +13,7 @@ a force). A demonstration thus holds exactly what a policy can output; `force_in
 metadata only. Being scripted, the operator reads privileged sim state (object poses).
 
 Body support (the demonstrator's base correction under load) is not part of the action: it is the
-`support` compensation mode (fwbc.teleop.support), applied at 200 Hz after the action, like the
+`support` compensation mode (fwbc.compensation.support), applied at 200 Hz after the action, like the
 learned compensation it is the target of.
 """
 

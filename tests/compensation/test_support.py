@@ -4,10 +4,10 @@ is driven under load; no yaw term; bounded; gone when the load is."""
 
 import numpy as np
 
+from fwbc.compensation.support import BodySupport
 from fwbc.control.wbc import WBC
 from fwbc.sim.ground_truth import GroundTruth
 from fwbc.sim.robot_sim import SimRobot
-from fwbc.teleop.support import BodySupport
 
 
 def _gt(f_body, contact=True, vel_b=(0.0, 0.0)):
