@@ -37,7 +37,7 @@ def test_generator_learns_and_is_bounded(generator, tmp_path):
 
 
 def test_posture_reference_freezes_during_contact():
-    ref = PostureReference(GeneratorConfig(ref_tau_s=0.1, contact_s=1.0))
+    ref = PostureReference(GeneratorConfig(ref_tau_s=0.1, contact_strength_nm=1.0))
     level = np.array([1.0, 0, 0, 0])
     tilted = np.array([np.cos(0.05), 0, np.sin(0.05), 0])  # 0.1 rad pitch
     ref.step(level, np.zeros(3), 0.0)

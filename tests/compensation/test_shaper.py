@@ -36,13 +36,17 @@ def sequences(draw):
 def test_bounded_finite_rate_limited(seq):
     sh = Shaper(CFG)
     r_max, lim, slew = np.array(CFG.r_max), np.array(CFG.command_limits), np.array(CFG.slew_per_s)
-    prev = np.zeros(3)
+    prev, t_last = np.zeros(3), None
     for t, r, u, age, ok in seq:
+        # the shaper's Δt contract: the timestamp difference if it is in (0, 0.1] s, else one nominal tick
+        gap = t - t_last if (t_last is not None and np.isfinite(t)) else np.nan
+        dt = gap if 0 < gap <= 0.1 else CONTROL_DT_S
+        t_last = t if np.isfinite(t) else t_last
         out = sh.step(t, r, u, age, ok)
         assert np.all(np.isfinite(out.u_exec)) and np.all(np.isfinite(out.residual))
         assert np.all(np.abs(out.residual) <= r_max + 1e-12)
         assert np.all(np.abs(out.u_exec) <= lim + 1e-12)
-        assert np.all(np.abs(out.residual - prev) <= slew * 0.1 + 1e-12)  # Δt is at most 0.1 s
+        assert np.all(np.abs(out.residual - prev) <= slew * dt + 1e-12)
         prev = out.residual
 
 

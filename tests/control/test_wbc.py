@@ -42,13 +42,11 @@ def test_tracks_vy_with_the_steering_joints():
     assert np.mean(vel[300:, 1]) == pytest.approx(0.3, rel=0.2)
 
 
-def test_50_n_push_drifts_and_tilts_without_falling(capsys):
+def test_50_n_push_drifts_and_tilts_without_falling():
     pos, quat, _ = simulate(4.0, hold(), push_at=lambda t: [50.0 if 1.0 <= t < 3.0 else 0.0, 0, 0])
     drift = np.linalg.norm(pos[599, :2] - pos[199, :2])
     pitch = np.array([roll_pitch_from_quat_wxyz(q)[1] for q in quat])
     tilt = np.max(np.abs(pitch[200:600] - pitch[199]))
-    with capsys.disabled():
-        print(f"\n50 N push for 2 s: base drift {100 * drift:.1f} cm, pitch change {np.degrees(tilt):.2f} deg")
     assert drift > 0.01
     assert tilt > np.radians(0.2)
     assert pos[:, 2].min() > 0.4  # did not fall

@@ -13,7 +13,6 @@ from fwbc.estimation.hsr_force import (
     CheckpointError,
     HSRForce,
     HSRForceConfig,
-    HSRForceStepModule,
     export_torchscript,
     gate,
     load_episodes,
@@ -174,7 +173,6 @@ def test_torchscript_export_matches_streaming(trained, tmp_path):
             )
         np.testing.assert_allclose(tau[0].numpy(), ref.tau_ext_nm, atol=2e-3)
         assert abs(float(alpha) - ref.alpha) < 2e-3
-    assert isinstance(HSRForceStepModule(est), torch.nn.Module)
 
 
 def test_gate_is_bounded_and_monotone():

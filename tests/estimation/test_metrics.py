@@ -41,7 +41,9 @@ def test_metric_definitions_on_known_inputs():
     tau[100:150] = 1.0
     touch = episode_metrics("touch", _stream(n, contact=contact), tau, np.zeros(n))
     res = aggregate([ex, cal, touch])
-    assert res["tau_mae_all_free_nm"] == pytest.approx(0.2 * 400 / 400, rel=0.3)
+    # pooled over the free frames of excitation and touch: 400 frames at 0.2 N·m, and the touch
+    # recording's 400 (its phase is "free" throughout), 50 of them at 1.0 N·m
+    assert res["tau_mae_all_free_nm"] == pytest.approx((400 * 0.2 + 50 * 1.0) / 800)
     assert res["known_load_frame_mae_static_n"] == pytest.approx(7.5 - 0.72 * 9.81)
     assert res["known_load_episode_mae_static_n"] == pytest.approx(7.5 - 0.72 * 9.81)
     assert res["touch_auc"] == 1.0

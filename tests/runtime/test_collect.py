@@ -136,10 +136,11 @@ def test_killed_collection_keeps_finished_episodes_and_resumes(tmp_path):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     manifest = out / "manifest.jsonl"
-    deadline = time.time() + 240
-    while time.time() < deadline and not (manifest.exists() and manifest.read_text().count("\n") >= 1):
-        time.sleep(0.2)
-    time.sleep(0.5)  # now inside the second episode
+    # kill it as soon as the first episode is finished: it is then inside the second one (an episode
+    # takes seconds; the manifest is polled every 20 ms), wherever it has got to there
+    while proc.poll() is None and not (manifest.exists() and manifest.read_text().count("\n") >= 1):
+        time.sleep(0.02)
+    assert proc.poll() is None, "collect ended before it could be killed"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     rows = read_manifest(out)

@@ -89,7 +89,7 @@ class CompensationChain:
         return ChainOutput(shaped.u_exec, shaped.residual, proposal, w_body, shaped)
 
 
-def chain_inputs_batch(st: dict[str, np.ndarray], tau_ext: np.ndarray, contact_s: float = 1.0):
+def chain_inputs_batch(st: dict[str, np.ndarray], tau_ext: np.ndarray, contact_strength_nm: float = 1.0):
     """Batch twin of the chain's generator inputs for one episode: (x (T, 14), cues (T, 3), ok (T,))."""
     from fwbc.compensation.generator import GeneratorConfig
 
@@ -99,11 +99,11 @@ def chain_inputs_batch(st: dict[str, np.ndarray], tau_ext: np.ndarray, contact_s
     for i in range(len(tau_ext)):
         if np.all(np.isfinite(tau_ext[i])):
             w_body[i] = proj.step(st["arm_q"][i], tau_ext[i])[1]
-    posture = PostureReference(GeneratorConfig(contact_s=contact_s))
+    posture = PostureReference(GeneratorConfig(contact_strength_nm=contact_strength_nm))
     dev = np.array(
         [
-            posture.step(q, g, float(s) if ok else math.inf)
-            for q, g, s, ok in zip(st["imu_quat_wxyz"], st["imu_gyro"], d[:, 0], d_ok, strict=True)
+            posture.step(quat_wxyz, gyro, float(s) if ok else math.inf)
+            for quat_wxyz, gyro, s, ok in zip(st["imu_quat_wxyz"], st["imu_gyro"], d[:, 0], d_ok, strict=True)
         ]
     )
     x, cues = generator_inputs(w_body, dev, st["base_cmd_nom"], st["gripper_q"], d)

@@ -8,7 +8,7 @@ learned gate, so that only task-relevant loads produce corrections. Trained with
 r* = u_exec − u_nom from the operator's demonstrations.
 
 `PostureReference`: η_ref follows the IMU roll/pitch with a 2 s exponential average while the
-descriptor says "no contact" (s below `contact_s`), and is frozen during contact, so a sustained
+descriptor says "no contact" (s below `contact_strength_nm`), and is frozen during contact, so a sustained
 push shows as a deviation instead of being absorbed into the reference.
 """
 
@@ -40,7 +40,7 @@ class GeneratorConfig:
     lr: float = 2e-3
     seed: int = 0
     ref_tau_s: float = 2.0
-    contact_s: float = 1.0  # descriptor strength (N·m) above which the posture reference freezes
+    contact_strength_nm: float = 1.0  # descriptor strength (N·m) above which the posture reference freezes
 
 
 class PostureReference:
@@ -55,7 +55,7 @@ class PostureReference:
         rp = np.array(roll_pitch_from_quat_wxyz(quat_wxyz))
         if self.ref is None:
             self.ref = rp.copy()
-        elif math.isfinite(s_contact) and s_contact < self.cfg.contact_s:
+        elif math.isfinite(s_contact) and s_contact < self.cfg.contact_strength_nm:
             self.ref += (dt / (self.cfg.ref_tau_s + dt)) * (rp - self.ref)
         return np.concatenate([rp - self.ref, np.asarray(gyro, dtype=np.float64)])
 

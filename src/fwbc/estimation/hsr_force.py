@@ -89,7 +89,7 @@ class HSRForceNet(nn.Module):
         for name, dim in (("hist", cfg.hist_dim), ("state", cfg.state_dim), ("tau", 6)):
             self.register_buffer(f"{name}_mean", torch.zeros(dim))
             self.register_buffer(f"{name}_std", torch.ones(dim))
-        self.register_buffer("gate_r", torch.tensor([1.0, 2.5]))  # z_lo, z_hi (dimensionless)
+        self.register_buffer("gate_z_lo_hi", torch.tensor([1.0, 2.5]))  # z_lo, z_hi (dimensionless)
         # σ_j(v) = a_j + b_j ‖q̇‖ (N·m, N·m·s/rad), one row per joint
         self.register_buffer("gate_scale", torch.tensor([[1.0, 0.0]] * 6))
 
@@ -173,7 +173,7 @@ class HSRForce:
         self.net = net.eval()
         self.cfg = net.cfg
         self.mode = mode
-        self.z_lo, self.z_hi = (float(v) for v in net.gate_r)  # thresholds on the normalised residual
+        self.z_lo, self.z_hi = (float(v) for v in net.gate_z_lo_hi)  # thresholds on the normalised residual
         self.gate_scale = net.gate_scale.detach().double().numpy().copy()
         to_np = lambda t: t.detach().double().numpy()  # noqa: E731
         self._hm, self._hs = to_np(net.hist_mean), to_np(net.hist_std)
@@ -363,7 +363,7 @@ def fit_gate(est: HSRForce, episodes: list[dict], cfg: HSRForceConfig) -> None:
     z_lo = float(np.quantile(normalised_residual(r, v, scale), cfg.gate_quantile))
     est.gate_scale = scale
     est.net.gate_scale.copy_(torch.from_numpy(scale).to(est.net.gate_scale.dtype))
-    est.net.gate_r.copy_(torch.tensor([z_lo, cfg.gate_hi_factor * z_lo], dtype=est.net.gate_r.dtype))
+    est.net.gate_z_lo_hi.copy_(torch.tensor([z_lo, cfg.gate_hi_factor * z_lo], dtype=est.net.gate_z_lo_hi.dtype))
     est.z_lo, est.z_hi = z_lo, cfg.gate_hi_factor * z_lo
 
 

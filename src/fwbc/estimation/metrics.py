@@ -1,8 +1,10 @@
 """The paper's estimator metrics (Table 1) and the shared residual-to-force adapter.
 
 Definitions (docs/estimation.md):
-- zero-load Force MAE: mean ‖f̂‖ (N) over free-motion frames of the excitation recordings;
-- all-free / dynamic-free τ MAE: mean |τ̂_ext| over joints and free frames (dynamic: ‖q̇‖ > 0.5 rad/s);
+- zero-load Force MAE: mean ‖f̂‖ (N) over free-motion frames of the excitation and touch recordings,
+  pooled (the touch recordings' frames between taps are free motion too);
+- all-free / dynamic-free τ MAE: mean |τ̂_ext| over joints and the same free frames (dynamic:
+  ‖q̇‖ > 0.5 rad/s);
 - τ R90 static / dynamic: median over episodes of the per-episode 90th percentile of ‖τ̂_ext‖ on free
   frames with ‖q̇‖ < 0.1 rad/s / > 0.5 rad/s (excitation and touch recordings);
 - Touch AUC: contact score ‖τ̂_ext‖ against `gt_contact` on the touch recordings, pooled;
