@@ -8,6 +8,7 @@ linear least-squares model on the same inputs.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ import numpy as np
 from fwbc.compensation.chain import chain_inputs_batch
 from fwbc.compensation.generator import GeneratorConfig, train_generator
 from fwbc.data.collect import read_manifest
+from fwbc.data.split import SPLITS, heldout_split
 from fwbc.data.stream import read_stream
 
 
@@ -45,10 +47,10 @@ def train_and_eval(
     progress: bool = True,
 ) -> dict:
     paths = streams_in(dirs)
-    rng = np.random.default_rng(0)
-    order = rng.permutation(len(paths))
-    n_test = max(1, int(round(heldout_frac * len(paths))))
-    test = {int(i) for i in order[:n_test]}
+    if len(paths) < 2:
+        raise ValueError(f"{dirs}: need at least 2 episodes to hold one out, found {len(paths)}")
+    _, held = heldout_split(len(paths), dataclasses.replace(SPLITS["compensation"], fraction=heldout_frac))
+    test = set(held)
     rows = {"train": [], "test": []}
     for i, p in enumerate(paths):
         rows["test" if i in test else "train"].append(episode_rows(read_stream(p), estimator, load))

@@ -7,6 +7,7 @@ episode's kind comes from its task — excite, calib, touch, door (door and door
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from fwbc.data.collect import read_manifest
+from fwbc.data.split import SPLITS, heldout_split
 from fwbc.data.stream import read_stream
 from fwbc.estimation.features import free_motion_mask
 from fwbc.estimation.gmo_si import GMOSI, identify
@@ -39,11 +41,12 @@ def find_episodes(data_dir: str | Path) -> dict[str, list[tuple[Path, dict]]]:
 
 
 def split(found: dict, heldout: int) -> tuple[dict, dict]:
+    """Per recording kind, the `estimator` split (`fwbc.data.split`) with `heldout` episodes."""
+    rule = dataclasses.replace(SPLITS["estimator"], count=heldout)
     train, test = {}, {}
     for kind, eps in found.items():
-        n_test = min(heldout, max(1, len(eps) // 3)) if len(eps) > 1 else 0
-        train[kind] = eps[: len(eps) - n_test]
-        test[kind] = eps[len(eps) - n_test :]
+        tr, te = heldout_split(len(eps), rule)
+        train[kind], test[kind] = [eps[i] for i in tr], [eps[i] for i in te]
     return train, test
 
 

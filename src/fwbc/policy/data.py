@@ -13,6 +13,7 @@ Episodes are split by episode index: the last `heldout_fraction` are held out.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 from pathlib import Path
@@ -23,6 +24,7 @@ from tqdm import tqdm
 
 from fwbc.data.checkpoint import shipped
 from fwbc.data.collect import load_frames, read_manifest
+from fwbc.data.split import SPLITS, heldout_split
 from fwbc.data.stream import read_stream
 from fwbc.interaction.buffer import histories_at
 from fwbc.interaction.descriptor import contact_descriptor_batch
@@ -78,11 +80,11 @@ def estimated_histories(data_dir: str | os.PathLike, estimator: str | os.PathLik
 
 
 def split_episodes(n_episodes: int, heldout_fraction: float = 0.2) -> tuple[list[int], list[int]]:
-    """(train, held-out) LeRobot episode indices: the last fraction (at least one) is held out."""
+    """(train, held-out) LeRobot episode indices: the `policy` split (`fwbc.data.split`), the last
+    fraction (at least one) held out."""
     if n_episodes < 2:
         raise PolicyDataError(f"need at least 2 episodes to hold one out, found {n_episodes}")
-    n_test = max(1, round(n_episodes * heldout_fraction))
-    return list(range(n_episodes - n_test)), list(range(n_episodes - n_test, n_episodes))
+    return heldout_split(n_episodes, dataclasses.replace(SPLITS["policy"], fraction=heldout_fraction))
 
 
 NORMALISED_KEYS = ("observation.state", "action")  # images are not normalised (pi0.5: IDENTITY)
