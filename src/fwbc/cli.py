@@ -229,45 +229,18 @@ def _estimator_run(args: argparse.Namespace) -> int:
     import pyarrow.parquet as pq
 
     from fwbc.data.stream import read_stream
-    from fwbc.estimation.gmo_si import GMOSI
-    from fwbc.estimation.hsr_force import HSRForce
-    from fwbc.estimation.learned_baselines import Next
-    from fwbc.interaction import WrenchProjector, contact_descriptor_batch
+    from fwbc.estimation.replay import estimate_stream
 
-    st = read_stream(args.stream)
-    ck = Path(args.checkpoint) if args.checkpoint else shipped("hsr_force")
-    if args.estimator == "hsr_force":
-        out = HSRForce.load(ck).run(st)
-    elif args.estimator == "gmo_si":
-        out = GMOSI.load(ck).run(st)
-    elif args.estimator == "next":
-        out = Next.load(ck).run(st)
-    else:  # oracle
-        if "oracle_tau_free_meas" not in st:
-            raise ValueError(f"{args.stream}: no oracle column (not a sim recording)")
-        tau = st["oracle_tau_free_meas"] - st["arm_tau_meas"]
-        out = {"tau_ext_hat": tau, "alpha": np.zeros(len(tau)), "valid": np.all(np.isfinite(tau), axis=1)}
-    tau = out["tau_ext_hat"]
-    d, ok = contact_descriptor_batch(tau, st["episode"])
-    proj = WrenchProjector()
-    w_ee, w_b = np.full((len(tau), 6), np.nan), np.full((len(tau), 6), np.nan)
-    for i in range(len(tau)):
-        w_ee[i], w_b[i], _ = proj.step(st["arm_q"][i], tau[i])
-    cols = {
-        "t_s": pa.array(st["t_s"]),
-        "alpha": pa.array(out["alpha"]),
-        "s": pa.array(d[:, 0]),
-        "ds": pa.array(d[:, 1]),
-        "force_hat_n": pa.array(np.linalg.norm(w_ee[:, :3], axis=1)),
-        "valid": pa.array(np.asarray(out["valid"], bool) & ok),
-    }
-    for name, arr in (("tau_ext_hat", tau), ("wrench_ee_hat", w_ee), ("wrench_body_hat", w_b)):
-        cols[name] = pa.FixedSizeListArray.from_arrays(pa.array(np.asarray(arr, float).ravel()), 6)
+    cols = estimate_stream(read_stream(args.stream), args.estimator, args.checkpoint)
+    table = {k: pa.array(v) for k, v in cols.items() if np.ndim(v) == 1}
+    for k, v in cols.items():
+        if np.ndim(v) == 2:
+            table[k] = pa.FixedSizeListArray.from_arrays(pa.array(np.asarray(v, float).ravel()), v.shape[1])
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    pq.write_table(pa.table(cols), args.out)
+    pq.write_table(pa.table(table), args.out)
     print(
-        f"wrote {args.out}: {len(tau)} ticks, {int(np.sum(cols['valid'].to_numpy(zero_copy_only=False)))} valid, "
-        f"median |f| {np.nanmedian(np.linalg.norm(w_ee[:, :3], axis=1)):.2f} N"
+        f"wrote {args.out}: {len(cols['t_s'])} ticks, {int(cols['valid'].sum())} valid, "
+        f"median |f| {np.nanmedian(cols['force_hat_n']):.2f} N"
     )
     return 0
 

@@ -71,3 +71,19 @@ def test_placement_matches_forward_kinematics():
 def test_non_finite_input_is_flagged_not_a_number():
     w_ee, w_b, est = WrenchProjector().step(HOME_ARM_Q_RAD, np.array([np.nan, 0, 0, 0, 0, 0]))
     assert np.all(np.isnan(w_ee)) and np.all(np.isnan(w_b)) and est.near_singular
+
+
+def test_batch_twin_equals_the_per_tick_projection():
+    rng = np.random.default_rng(3)
+    proj = WrenchProjector()
+    q = rng.uniform(-1.0, 1.0, (20, 6))
+    tau = rng.normal(0.0, 2.0, (20, 6))
+    tau[5] = np.nan  # an invalid estimate gives a NaN row, not an error
+    w_ee, w_b = proj.batch(q, tau)
+    for i in (0, 7, 19):
+        e, b, _ = proj.step(q[i], tau[i])
+        np.testing.assert_array_equal(w_ee[i], e)
+        np.testing.assert_array_equal(w_b[i], b)
+    assert np.all(np.isnan(w_ee[5])) and np.all(np.isfinite(w_ee[6]))
+    with pytest.raises(ValueError, match=r"\(T, 6\)"):
+        proj.batch(q[:, :5], tau[:, :5])

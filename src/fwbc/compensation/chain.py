@@ -94,11 +94,7 @@ def chain_inputs_batch(st: dict[str, np.ndarray], tau_ext: np.ndarray, contact_s
     from fwbc.compensation.generator import GeneratorConfig
 
     d, d_ok = contact_descriptor_batch(tau_ext, st["episode"])
-    proj = WrenchProjector()
-    w_body = np.full((len(tau_ext), 6), np.nan)
-    for i in range(len(tau_ext)):
-        if np.all(np.isfinite(tau_ext[i])):
-            w_body[i] = proj.step(st["arm_q"][i], tau_ext[i])[1]
+    _, w_body = WrenchProjector().batch(st["arm_q"], tau_ext)
     posture = PostureReference(GeneratorConfig(contact_strength_nm=contact_strength_nm))
     dev = np.array(
         [

@@ -51,11 +51,8 @@ class ForceAdapter:
         self.proj = WrenchProjector()
 
     def force_n(self, arm_q: np.ndarray, tau_ext: np.ndarray) -> np.ndarray:
-        out = np.full(len(arm_q), np.nan)
-        for i in range(len(arm_q)):
-            w_ee, _, _ = self.proj.step(arm_q[i], tau_ext[i])
-            out[i] = np.linalg.norm(w_ee[:3])
-        return out
+        w_ee, _ = self.proj.batch(arm_q, tau_ext)
+        return np.linalg.norm(w_ee[:, :3], axis=1)
 
 
 def _speed(st):

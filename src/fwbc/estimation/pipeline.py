@@ -22,6 +22,7 @@ from fwbc.estimation.gmo_si import GMOSI, identify
 from fwbc.estimation.hsr_force import HSRForce, HSRForceConfig, train_hsr_force
 from fwbc.estimation.learned_baselines import DFMLP, DFMLPConfig, Next, NextConfig, train_dfmlp, train_next
 from fwbc.estimation.metrics import ForceAdapter, aggregate, episode_metrics, summarise_seeds
+from fwbc.estimation.replay import oracle_run
 
 KIND_OF_TASK = {"excite": "excite", "calib": "calib", "touch": "touch", "door": "door", "door_no_closer": "door"}
 
@@ -160,7 +161,7 @@ def evaluate(
             tau = gmo.run(st)["tau_ext_hat"]
             add("GMO-SI", 0, kind, st, tau, adapter.force_n(q, tau))
         if "oracle_tau_free_meas" in st:
-            tau = st["oracle_tau_free_meas"] - st["arm_tau_meas"]
+            tau = oracle_run(st)["tau_ext_hat"]
             add("Oracle (sim)", 0, kind, st, tau, adapter.force_n(q, tau))
     order = [
         "GMO-SI",

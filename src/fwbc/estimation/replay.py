@@ -1,4 +1,5 @@
-"""Replay a recorded 200 Hz stream as the live `ProprioSample`s the estimators consume."""
+"""Replay a recorded 200 Hz stream: as the live `ProprioSample`s the estimators consume, and through
+any estimator to its estimate columns (`estimate_stream`, what `fwbc estimator run` writes)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,53 @@ SAMPLE_FIELDS = (
     "imu_gyro",
     "imu_acc",
 )
+
+
+ESTIMATORS = ("hsr_force", "gmo_si", "next", "oracle")
+
+
+def oracle_run(st: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The sim oracle: the true free-motion torque as the sensor would read it, minus the reading
+    (the physical limit set by sensor noise); only sim recordings carry it."""
+    if "oracle_tau_free_meas" not in st:
+        raise ValueError("no oracle_tau_free_meas column: not a sim recording")
+    tau = st["oracle_tau_free_meas"] - st["arm_tau_meas"]
+    return {"tau_ext_hat": tau, "alpha": np.zeros(len(tau)), "valid": np.all(np.isfinite(tau), axis=1)}
+
+
+def estimate_stream(st: dict[str, np.ndarray], estimator: str = "hsr_force", checkpoint=None) -> dict[str, np.ndarray]:
+    """Run one estimator over a recording and derive what the rest of fwbc reads from it: τ̂_ext,
+    the contact descriptor [s, Δs], the DLS wrench at E and about B, ‖f̂‖ and validity."""
+    from fwbc.data.checkpoint import shipped
+    from fwbc.interaction import WrenchProjector, contact_descriptor_batch
+
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {estimator!r}; choose from {', '.join(ESTIMATORS)}")
+    if estimator == "oracle":
+        out = oracle_run(st)
+    else:
+        from fwbc.estimation.gmo_si import GMOSI
+        from fwbc.estimation.hsr_force import HSRForce
+        from fwbc.estimation.learned_baselines import Next
+
+        cls = {"hsr_force": HSRForce, "gmo_si": GMOSI, "next": Next}[estimator]
+        if checkpoint is None and estimator not in ("hsr_force", "gmo_si"):
+            raise ValueError(f"--estimator {estimator} needs a checkpoint (none is shipped)")
+        out = cls.load(checkpoint or shipped(estimator)).run(st)
+    tau = out["tau_ext_hat"]
+    d, ok = contact_descriptor_batch(tau, st["episode"])
+    w_ee, w_b = WrenchProjector().batch(st["arm_q"], tau)
+    return {
+        "t_s": st["t_s"],
+        "alpha": out["alpha"],
+        "s": d[:, 0],
+        "ds": d[:, 1],
+        "force_hat_n": np.linalg.norm(w_ee[:, :3], axis=1),
+        "valid": np.asarray(out["valid"], bool) & ok,
+        "tau_ext_hat": tau,
+        "wrench_ee_hat": w_ee,
+        "wrench_body_hat": w_b,
+    }
 
 
 def samples_from_stream(st: dict[str, np.ndarray]) -> Iterator[ProprioSample]:

@@ -108,3 +108,15 @@ class WrenchProjector:
         jac, rot, pos = self.ee_jacobian_and_placement(q)
         est = dls_wrench(jac, tau, self.cfg)
         return est.wrench, transform_wrench(rot, pos, est.wrench), est
+
+    def batch(self, arm_q: np.ndarray, tau_ext_nm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The batch twin over a recording: (wrench_ee (T, 6), wrench_body (T, 6)), NaN rows where
+        the input is not finite. The one per-tick projection loop (metrics, `fwbc estimator run`,
+        the generator's training inputs)."""
+        q, tau = np.asarray(arm_q, dtype=np.float64), np.asarray(tau_ext_nm, dtype=np.float64)
+        if q.ndim != 2 or q.shape[1] != 6 or tau.shape != q.shape:
+            raise ValueError(f"WrenchProjector.batch: arm_q and tau_ext must be (T, 6), got {q.shape}, {tau.shape}")
+        w_ee, w_body = np.full((len(q), 6), np.nan), np.full((len(q), 6), np.nan)
+        for i in range(len(q)):
+            w_ee[i], w_body[i], _ = self.step(q[i], tau[i])
+        return w_ee, w_body
