@@ -41,7 +41,7 @@ class DoorOperator(Operator):
     press_force_n = 30.0  # along the lever's travel, on top of the pose target
     open_door_rad = 1.28  # the hand leads the door towards this angle
     release_door_rad = 1.2
-    push_force_n = 70.0  # the closer needs ≈ 40–65 N at the handle (preload at the stop, more past 1 rad)
+    push_force_n = 70.0  # the closer needs ≈ 43–70 N at the handle (stiffness ±15 %; preload at the stop, more past 1 rad)
     stall_s = 1.0  # no progress for this long while pushing: let go (a human would not force it)
     cross_y_m = -0.14
     advance_mps = 0.12
@@ -114,10 +114,11 @@ class DoorOperator(Operator):
             if door_now > 0.6:  # the leaf has cleared the opening: line up with the doorway
                 goal[1] = self.cross_y_m
             u, _ = self.drive_to(sim, goal, 0.0, gain=1.0)
-            # the advance is a velocity plan, as a policy commands it: once the door leaves the stop, drive at
+            # the advance is a velocity plan, as a policy commands it: from the start of the push (the base
+            # leans in: parked wheels alone hold only ≈ 40 N, less than a stiff closer's preload), drive at
             # `advance_mps` for the time the planned distance takes; a body that loses speed under
             # the closer's load (no support) falls short and the arm cannot hold the door far enough
-            if self._advance is None and door_now > 0.02:
+            if self._advance is None:
                 x0 = float(base_pose(sim)[0][0])
                 self._advance = (t, max(task.wall_x + self.doorway_x_m - x0, 0.0) / self.advance_mps)
             going = self._advance is not None and t - self._advance[0] < self._advance[1]
