@@ -30,7 +30,11 @@ class BodySupport:
     driving_mps = 0.02
     release_decay = 0.98  # per tick when not supporting (≈ 0.25 s time constant)
 
-    creep_ki_per_s = 1.5  # integral on the true body-speed deficit: the wheels' creep under load
+    # integral on the true body-speed deficit along the travel (x): the wheels' creep under load. Not
+    # laterally: there the operator's own position feedback holds the line, and a lateral integral
+    # winds up against the door's sideways pull and drives the wheels sideways under it (validation
+    # door seeds 31071, 31087: the body rolled over, 44° at the release)
+    creep_ki_per_s = 1.5
 
     def __init__(self, sim, wbc):
         r = wbc.fig.legs.wheel_radius_m
@@ -50,7 +54,7 @@ class BodySupport:
             rot = np.zeros(9)
             mujoco.mju_quat2Mat(rot, np.asarray(gt.base_quat_wxyz, float))
             v_b = rot.reshape(3, 3).T @ np.asarray(gt.base_vel[:3], float)
-            self.creep[:2] += self.creep_ki_per_s * self.dt_s * (u[:2] - v_b[:2])
+            self.creep[0] += self.creep_ki_per_s * self.dt_s * (u[0] - v_b[0])  # along the travel only
             self.creep = np.clip(self.creep, -self.limit, self.limit)
             r = -self.gain_m_per_s_per_n * np.array([f[0], f[1], 0.0]) + self.creep
             self.r = np.clip(r, -self.limit, self.limit)
