@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from fwbc.compensation.shaper import RESIDUAL_LIMIT
 from fwbc.control.wbc import roll_pitch_from_quat_wxyz
 from fwbc.data.checkpoint import config_from, load_state_strict, read_checkpoint, save_checkpoint
 from fwbc.robot.interface import CONTROL_DT_S
@@ -34,7 +35,7 @@ GATE_DIM = 3
 @dataclass(frozen=True)
 class GeneratorConfig:
     hidden: int = 64
-    r_max: tuple[float, float, float] = (0.15, 0.10, 0.30)
+    r_max: tuple[float, float, float] = RESIDUAL_LIMIT
     steps: int = 3000
     batch: int = 512
     lr: float = 2e-3

@@ -22,10 +22,14 @@ import numpy as np
 
 from fwbc.robot.interface import CONTROL_DT_S
 
+# the bound on any base-command residual (vx m/s, vy m/s, ωz rad/s): the generator's output range and
+# the shaper's clip; defined here only
+RESIDUAL_LIMIT = (0.15, 0.10, 0.30)
+
 
 @dataclass(frozen=True)
 class ShaperConfig:
-    r_max: tuple[float, float, float] = (0.15, 0.10, 0.30)  # m/s, m/s, rad/s
+    r_max: tuple[float, float, float] = RESIDUAL_LIMIT
     deadband: tuple[float, float, float] = (0.005, 0.005, 0.01)
     lpf_tau_s: float = 0.05
     slew_per_s: tuple[float, float, float] = (0.5, 0.5, 1.0)  # residual rate limit

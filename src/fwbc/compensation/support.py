@@ -22,10 +22,11 @@ import mujoco
 import numpy as np
 
 from fwbc.compensation.chain import ChainOutput
+from fwbc.compensation.shaper import RESIDUAL_LIMIT
 
 
 class BodySupport:
-    limit = np.array([0.15, 0.1, 0.0])
+    limit = np.array([*RESIDUAL_LIMIT[:2], 0.0])  # no yaw term (below)
     load_on_n = 8.0
     driving_mps = 0.02
     release_decay = 0.98  # per tick when not supporting (≈ 0.25 s time constant)

@@ -41,7 +41,9 @@ class DoorOperator(Operator):
     press_force_n = 30.0  # along the lever's travel, on top of the pose target
     open_door_rad = 1.28  # the hand leads the door towards this angle
     release_door_rad = 1.2
-    push_force_n = 70.0  # the closer needs ≈ 43–70 N at the handle (stiffness ±15 %; preload at the stop, more past 1 rad)
+    push_force_n = (
+        70.0  # the closer needs ≈ 43–70 N at the handle (stiffness ±15 %; preload at the stop, more past 1 rad)
+    )
     stall_s = 1.0  # no progress for this long while pushing: let go (a human would not force it)
     cross_y_m = -0.14
     advance_mps = 0.12
