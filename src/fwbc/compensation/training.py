@@ -15,7 +15,7 @@ import numpy as np
 
 from fwbc.compensation.chain import chain_inputs_batch
 from fwbc.compensation.generator import GeneratorConfig, train_generator
-from fwbc.data.collect import read_manifest
+from fwbc.data.collect import list_episodes
 from fwbc.data.split import SPLITS, heldout_split
 from fwbc.data.stream import read_stream
 
@@ -28,10 +28,7 @@ def episode_rows(st: dict, estimator, load: str = "estimated") -> tuple[np.ndarr
 
 
 def streams_in(dirs: list[str | Path]) -> list[Path]:
-    out = []
-    for d in dirs:
-        d = Path(d)
-        out += [d / r["stream"] for r in read_manifest(d)]
+    out = [path for d in dirs for path, _ in list_episodes(d)]
     if not out:
         raise ValueError(f"no episodes in {dirs}")
     return out

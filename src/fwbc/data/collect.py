@@ -102,6 +102,15 @@ def read_manifest(out_dir: Path) -> list[dict]:
     return rows
 
 
+def list_episodes(folder: str | os.PathLike, subfolders: bool = False) -> list[tuple[Path, dict]]:
+    """(stream path, manifest row) of every finished episode in a dataset folder — and, with
+    `subfolders`, in each of its immediate subfolders (a folder of `fwbc collect` outputs), in order.
+    The one episode listing (estimator, compensation and policy data all read through it)."""
+    root = Path(folder)
+    dirs = [root] + (sorted(p for p in root.iterdir() if p.is_dir()) if subfolders and root.exists() else [])
+    return [(d / row["stream"], row) for d in dirs for row in read_manifest(d)]
+
+
 def append_manifest(out_dir: Path, summary: EpisodeSummary) -> None:
     with open(out_dir / "manifest.jsonl", "a") as f:
         f.write(json.dumps(asdict(summary)) + "\n")

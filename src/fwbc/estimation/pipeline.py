@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from fwbc.data.collect import read_manifest
+from fwbc.data.collect import list_episodes
 from fwbc.data.split import SPLITS, heldout_split
 from fwbc.data.stream import read_stream
 from fwbc.estimation.features import free_motion_mask
@@ -30,12 +30,10 @@ KIND_OF_TASK = {"excite": "excite", "calib": "calib", "touch": "touch", "door": 
 def find_episodes(data_dir: str | Path) -> dict[str, list[tuple[Path, dict]]]:
     root = Path(data_dir)
     found: dict[str, list[tuple[Path, dict]]] = {k: [] for k in ("excite", "calib", "touch", "door")}
-    dirs = [root] + sorted(p for p in root.iterdir() if p.is_dir()) if root.exists() else []
-    for d in dirs:
-        for row in read_manifest(d):
-            kind = KIND_OF_TASK.get(row["task"])
-            if kind:
-                found[kind].append((d / row["stream"], row))
+    for path, row in list_episodes(root, subfolders=True):
+        kind = KIND_OF_TASK.get(row["task"])
+        if kind:
+            found[kind].append((path, row))
     if not any(found.values()):
         raise ValueError(f"{root}: no excite/calib/touch/door episodes (collect them with `fwbc collect`)")
     return found

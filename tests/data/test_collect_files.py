@@ -1,0 +1,31 @@
+"""The one episode listing over a dataset folder and its subfolders; a truncated manifest is refused."""
+
+import json
+
+import pytest
+
+from fwbc.data.collect import DatasetFileError, list_episodes
+
+
+def _manifest(folder, episodes):
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = [json.dumps({"episode": e, "task": "touch", "stream": f"stream/ep_{e:06d}.parquet"}) for e in episodes]
+    (folder / "manifest.jsonl").write_text("\n".join(lines) + "\n")
+
+
+def test_lists_a_folder_and_optionally_its_subfolders(tmp_path):
+    _manifest(tmp_path, [0])
+    _manifest(tmp_path / "b", [0, 1])
+    _manifest(tmp_path / "a", [2])
+    assert [p.relative_to(tmp_path).as_posix() for p, _ in list_episodes(tmp_path)] == ["stream/ep_000000.parquet"]
+    got = [(p.relative_to(tmp_path).as_posix(), r["episode"]) for p, r in list_episodes(tmp_path, subfolders=True)]
+    assert got == [
+        ("stream/ep_000000.parquet", 0),
+        ("a/stream/ep_000002.parquet", 2),  # subfolders in name order
+        ("b/stream/ep_000000.parquet", 0),
+        ("b/stream/ep_000001.parquet", 1),
+    ]
+    assert list_episodes(tmp_path / "missing") == []
+    (tmp_path / "a" / "manifest.jsonl").write_text('{"episode": 2, "task": "to')
+    with pytest.raises(DatasetFileError, match="truncated"):
+        list_episodes(tmp_path, subfolders=True)
