@@ -9,7 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from fwbc.compensation.chain import CompensationChain
+from fwbc.compensation.chain import CompensationChain, chain_inputs_batch
+from fwbc.compensation.generator import Generator
 from fwbc.data.checkpoint import shipped
 from fwbc.data.stream import read_stream
 from fwbc.estimation.hsr_force import HSRForce
@@ -26,9 +27,12 @@ def test_live_estimates_equal_batch_on_the_recorded_stream(tmp_path):
     np.testing.assert_allclose(st["tau_ext_hat"], batch["tau_ext_hat"], atol=1e-9, rtol=0)
     np.testing.assert_allclose(st["est_alpha"], batch["alpha"], atol=1e-9, rtol=0)
     # every column is what the live sample held: τ_cmd is the previous tick's command
-    # the chain ran live on that estimate: the generator answers the push (standing, the issue-13
-    # demonstrations give little support, so the shaped residual may stay inside the deadband)
-    assert np.abs(st["comp_proposal"]).max() > 0.01
+    # the chain ran live on that estimate: its proposal is the generator's answer to the logged
+    # inputs (a standing push: the demonstrations give no support while standing, so it is small)
+    x, cues, ok = chain_inputs_batch(st, st["tau_ext_hat"])
+    proposal = Generator.load(shipped("generator"))(x[ok], cues[ok])
+    assert ok.mean() > 0.9 and np.abs(proposal).max() > 0.0
+    np.testing.assert_allclose(st["comp_proposal"][ok], proposal, atol=1e-5)
 
 
 class CrashingEstimator:
