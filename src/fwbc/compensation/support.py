@@ -7,10 +7,10 @@ speed deficit the proportional wheel-velocity servos develop under that load, wi
 true gain k_v (randomised per episode, docs/sim.md) — bounded by ±`limit`; otherwise r decays to 0.
 No yaw term: the WBC's gyro yaw-rate PI already removes the yaw-rate deficit a load moment causes,
 so a yaw feed-forward is a yaw-rate bias the PI then tracks (measured on door seed 3 with the earlier
-−c M_z/ℓ² term: +0.3 rad/s, saturated, the operator counter-steering −0.3 rad/s, the base reaching
-the doorway 20 cm short). While the base is commanded still the WBC parks the wheels and rolling
-resistance holds most of the load (the body creeps by mm, docs/tasks.md): a feed-forward there would
-drive the body into the contact. r = u_exec − u_nom is what the learned compensation is trained to
+−c M_z/ℓ² term: +0.3 rad/s, saturated, the operator counter-steering −0.3 rad/s).
+While the base is commanded still the WBC parks the wheels and rolling resistance holds most of
+the load (the body creeps by mm, docs/tasks.md): a feed-forward there would drive the body into the
+contact. r = u_exec − u_nom is what the learned compensation is trained to
 reproduce; it depends on the load and on k_v, which the generator never sees, so it cannot be
 memorised as one constant. Feed-forward, not a velocity feedback: a PI on the true body velocity
 limit-cycles with the steering (measured: ±3 cm, ±0.2 m/s around a positioning goal).
@@ -45,7 +45,7 @@ class BodySupport:
 
     def reset(self) -> None:
         self.r = np.zeros(3)
-        self.creep = np.zeros(3)
+        self.creep_x = 0.0  # m/s
 
     def residual(self, u_nom: np.ndarray, gt) -> np.ndarray:
         f = gt.wrench_body[:3]
@@ -55,13 +55,13 @@ class BodySupport:
             rot = np.zeros(9)
             mujoco.mju_quat2Mat(rot, np.asarray(gt.base_quat_wxyz, float))
             v_b = rot.reshape(3, 3).T @ np.asarray(gt.base_vel[:3], float)
-            self.creep[0] += self.creep_ki_per_s * self.dt_s * (u[0] - v_b[0])  # along the travel only
-            self.creep = np.clip(self.creep, -self.limit, self.limit)
-            r = -self.gain_m_per_s_per_n * np.array([f[0], f[1], 0.0]) + self.creep
+            lim = float(self.limit[0])
+            self.creep_x = min(max(self.creep_x + self.creep_ki_per_s * self.dt_s * (u[0] - v_b[0]), -lim), lim)
+            r = -self.gain_m_per_s_per_n * np.array([f[0], f[1], 0.0]) + np.array([self.creep_x, 0.0, 0.0])
             self.r = np.clip(r, -self.limit, self.limit)
         else:
             self.r = self.r * self.release_decay
-            self.creep = self.creep * self.release_decay
+            self.creep_x *= self.release_decay
         return self.r.copy()
 
     def step(self, u_nom: np.ndarray, gt) -> ChainOutput:

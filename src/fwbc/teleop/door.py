@@ -41,14 +41,13 @@ class DoorOperator(Operator):
     press_force_n = 30.0  # along the lever's travel, on top of the pose target
     open_door_rad = 1.28  # the hand leads the door towards this angle
     release_door_rad = 1.2
-    push_force_n = (
-        70.0  # the closer needs ≈ 43–70 N at the handle (stiffness ±15 %; preload at the stop, more past 1 rad)
-    )
+    # the closer needs ≈ 43–70 N at the handle (stiffness ±15 %; preload at the stop, more past 1 rad)
+    push_force_n = 70.0
     stall_s = 1.0  # no progress for this long while pushing: let go (a human would not force it)
     cross_y_m = -0.14
     advance_mps = 0.12
     doorway_x_m = 0.22  # how far past the wall plane the base goes while the arm holds the door
-    push_reach_m = 0.57  # E within this of the shoulder while pushing: the elbow stays bent (≈ 0.9 rad)
+    push_reach_m = 0.57  # E within this of the shoulder while pushing: the elbow stays bent (measured ≥ 0.43 rad)
 
     def __init__(self, task, wbc, force: bool = True):
         super().__init__(task, wbc, force)
@@ -123,7 +122,7 @@ class DoorOperator(Operator):
             if self._advance is None:
                 x0 = float(base_pose(sim)[0][0])
                 self._advance = (t, max(task.wall_x + self.doorway_x_m - x0, 0.0) / self.advance_mps)
-            going = self._advance is not None and t - self._advance[0] < self._advance[1]
+            going = t - self._advance[0] < self._advance[1]
             u[0] = self.advance_mps if going else 0.0
             travel_w = rot_z(door_now) @ np.array([0.0, -np.sin(self.press_rad), -np.cos(self.press_rad)])
             force = self.push_force_n * min(1.0, self.elapsed(t) / 0.5) * normal_b
