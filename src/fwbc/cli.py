@@ -124,6 +124,30 @@ def _bench_operator(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_success(args: argparse.Namespace) -> int:
+    from fwbc.eval.operator_bench import parse_seeds
+    from fwbc.eval.success_bench import run_bench
+
+    seeds = parse_seeds(args.seeds) if args.seeds else list(range(args.first_seed, args.first_seed + args.trials))
+    if (Path(args.out) / "trials.jsonl").exists() and not args.resume:
+        raise ValueError(f"{args.out} already holds trials: pass --resume to continue, or a new --out")
+    policies = dict(kv.split("=", 1) for kv in args.policies.split(",") if kv) if args.policies else None
+    run_bench(
+        args.variants.split(","),
+        args.tasks.split(","),
+        seeds,
+        args.out,
+        policies=policies,
+        workers=args.workers,
+        ray_address=args.ray,
+        videos=not args.no_videos,
+        max_seconds=args.max_seconds,
+        progress=not args.quiet,
+    )
+    print((Path(args.out) / "table.md").read_text())
+    return 0
+
+
 def _replay(args: argparse.Namespace) -> int:
     import json
 
@@ -344,7 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("collect", help="scripted-teleoperation episodes -> WL&Arm-Sim dataset (200 Hz + LeRobot 15 Hz)")
     c.add_argument("--task", choices=TASKS)
-    c.add_argument("--mix", choices=["paper"], help="the paper's composition over --episodes")
+    c.add_argument("--mix", choices=["paper", "force"], help="paper: the paper's composition; force: door, door without closer, wiping (the stage-success tasks)")
     c.add_argument("--episodes", type=int, default=1)
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--out", required=True)
@@ -383,6 +407,24 @@ def build_parser() -> argparse.ArgumentParser:
     bo.add_argument("--json", required=True, help="records out (a .jsonl beside it makes the run resumable)")
     bo.add_argument("--quiet", action="store_true")
     bo.set_defaults(func=_bench_operator)
+
+    bs = b.add_parser("success", help="closed-loop stage success of the policy variants (the paper's tables)")
+    bs.add_argument("--variants", default="pi05,fi,fwbc,fwbc_gt,pi05_hold")
+    bs.add_argument("--tasks", default="door,door_no_closer,wipe")
+    bs.add_argument("--trials", type=int, default=25, help="seeds per task: --first-seed … +trials-1")
+    bs.add_argument("--first-seed", type=int, default=50000, help="fresh seeds, never used for training or tuning")
+    bs.add_argument("--seeds", default=None, help="explicit seeds instead: A-B (inclusive) or a,b,c")
+    bs.add_argument(
+        "--policies", default=None, help="checkpoints by force source, e.g. none=RUN_A,estimated=RUN_B,gt=RUN_C"
+    )
+    bs.add_argument("--workers", type=int, default=1, help="parallel trial processes (one core each)")
+    bs.add_argument("--ray", default=None, help="run trials as Ray tasks: a cluster address, or 'local'")
+    bs.add_argument("--out", required=True)
+    bs.add_argument("--resume", action="store_true", help="continue the trials already in OUT/trials.jsonl")
+    bs.add_argument("--no-videos", action="store_true")
+    bs.add_argument("--max-seconds", type=float, default=None, help="shorter time limit (smoke runs; policy rows)")
+    bs.add_argument("--quiet", action="store_true")
+    bs.set_defaults(func=_bench_success)
 
     sv = sub.add_parser("serve", help="serve a policy over openpi's websocket protocol (docs/serving.md)")
     sv.add_argument("--policy", required=True, help="shipped name or checkpoint folder")

@@ -23,6 +23,9 @@ PAPER_MIX = {
     "calib": 0.05,
     "touch": 0.03,
 }
+# The stage-success benchmark's tasks only (issues 14/15): the policies are trained where force matters.
+FORCE_MIX = {"door": 0.45, "door_no_closer": 0.1, "wipe": 0.45}
+MIXES = {"paper": PAPER_MIX, "force": FORCE_MIX}
 
 
 def plan_episodes(task: str | None, mix: str | None, n: int, seed: int) -> list[tuple[int, str, int]]:
@@ -30,10 +33,10 @@ def plan_episodes(task: str | None, mix: str | None, n: int, seed: int) -> list[
     if n <= 0:
         raise ValueError(f"--episodes must be positive, got {n}")
     if mix is not None:
-        if mix != "paper":
-            raise ValueError(f"unknown mix {mix!r} (only 'paper')")
-        names = list(PAPER_MIX)
-        quota = np.array([PAPER_MIX[k] for k in names]) * n
+        if mix not in MIXES:
+            raise ValueError(f"unknown mix {mix!r}; choose one of {', '.join(MIXES)}")
+        names = list(MIXES[mix])
+        quota = np.array([MIXES[mix][k] for k in names]) * n
         counts = np.floor(quota).astype(int)
         for i in np.argsort(-(quota - counts))[: n - counts.sum()]:  # largest remainders
             counts[i] += 1

@@ -214,6 +214,7 @@ def rollout(
     variant: str = "",
     episode: int = 0,
     config: SimConfig | None = None,
+    wbc_config: WBCConfig | None = None,
     infer=None,
     progress: bool = False,
     subscribers=(),
@@ -230,7 +231,7 @@ def rollout(
 
     infer = infer or make_policy(policy, seed, rtc=rtc, api_key=api_key)
     spec = infer.spec
-    task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config)
+    task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config)
     chain = CompensationChain.shipped() if compensation != "off" else None
     est = chain.est if chain is not None else HSRForce.load(shipped("hsr_force"))
     seconds = task.max_seconds if max_seconds is None else max_seconds

@@ -1,0 +1,378 @@
+"""`fwbc bench success`: the paper's closed-loop stage-success table and component ablation, with
+bootstrap confidence intervals and paired differences (docs/benchmark.md).
+
+A trial is a pure function (variant, task, seed) → record (`run_trial`): the same seed builds the
+same scene, the same task randomisation and the same flow-matching noise for every variant, so
+variants are compared on paired trials. Trials run in-process, in `--workers` processes, or as Ray
+tasks (`--ray ADDRESS`, the optional `ray` extra); every finished record is appended to a resumable
+JSONL log (`fwbc.eval.trials.TrialLog`), so a killed run continues where it stopped.
+
+Variants (policies by force source; the checkpoints are arguments, defaults in POLICIES):
+  pi05       no force tokens, no compensation (the π0.5 baseline)
+  fi         force tokens from HSR-Force, no compensation ("FI only")
+  fwbc       force tokens + compensation, both from HSR-Force (FWBC-VLA)
+  fwbc_gt    ground-truth force into both pathways (FWBC-GT)
+  pi05_hold  no force, the WBC's odometry velocity hold (a non-force baseline, issue 13)
+  operator_* the scripted operator's reference rows (`fwbc bench operator`'s variants)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from fwbc.eval.operator_bench import VARIANTS as OPERATOR_VARIANTS
+from fwbc.eval.trials import TrialLog
+from fwbc.sim.tasks.base import N_STAGES
+
+# force source → the policy checkpoint (shipped name or folder) used for it
+POLICIES: dict[str, str] = {"none": "tiny_none", "estimated": "tiny_estimated", "gt": "tiny_gt"}
+HOLD_KI_PER_S = 4.0  # the odometry hold's integral gain (the operator bench's `hold` row)
+
+VARIANTS: dict[str, dict] = {
+    "pi05": {"force": "none", "compensation": "off"},
+    "fi": {"force": "estimated", "compensation": "off"},
+    "fwbc": {"force": "estimated", "compensation": "on"},
+    "fwbc_gt": {"force": "gt", "compensation": "gt"},
+    "pi05_hold": {"force": "none", "compensation": "off", "hold": True},
+    **{f"operator_{k}": {"operator": k} for k in OPERATOR_VARIANTS},
+}
+TASKS = ("door", "door_no_closer", "wipe")
+STAGE_NAMES = {
+    "door": ("Approach", "Grasp", "Manipulate", "Push", "Cross"),
+    "door_no_closer": ("Approach", "Grasp", "Manipulate", "Push", "Cross"),
+    "wipe": ("Approach", "Pick", "Wiping", "Place", "Leave"),
+}
+# the paper's component ablation: (column, task, stage index reached), averaged in "average"
+COMPONENTS = (
+    ("handle press", "door", 3),  # Manipulate: the latch released by pressing the lever
+    ("push w/o closer", "door_no_closer", 4),
+    ("push w/ closer", "door", 4),
+    ("board cleaned", "wipe", 3),  # Wiping: ≥ 85 % of the stains removed, board not marked
+)
+
+
+def stain_family(seed: int) -> str:
+    """Wiping's stain set for a seed: in-domain for one seed in three, out-of-domain for the other
+    two (the paper's 1 : 2), exact over every block of three consecutive seeds."""
+    return "id" if seed % 3 == 0 else "ood"
+
+
+def run_trial(
+    variant: str,
+    task: str,
+    seed: int,
+    policies: dict[str, str] | None = None,
+    video: str | None = None,
+    max_seconds: float | None = None,
+) -> dict:
+    """One closed-loop trial → its record (stage reached, per-stage flags, fell, metrics).
+    `max_seconds` shortens the task's time limit (smoke runs); None keeps it."""
+    from fwbc.control.wbc import WBCConfig
+    from fwbc.runtime.episode import rollout
+
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; choose from {', '.join(VARIANTS)}")
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; choose from {', '.join(TASKS)}")
+    spec = VARIANTS[variant]
+    stains = stain_family(seed) if task == "wipe" else ""
+    if "operator" in spec:
+        from fwbc.eval.operator_bench import run_trial as operator_trial
+
+        if max_seconds is not None:
+            raise ValueError("max_seconds applies to policy variants only (the operator runs to its end)")
+        rec = operator_trial(spec["operator"], "wipe_ood" if stains == "ood" else task, seed)
+        rec.update(variant=variant, task=task, policy="scripted operator")
+        return rec
+    policy = (policies or POLICIES)[spec["force"]]
+    subscribers = []
+    if video:
+        from fwbc.runtime.video import VideoLog
+
+        subscribers.append(VideoLog(video, image_px=240))
+    wbc_config = WBCConfig(odometry_hold_ki_per_s=HOLD_KI_PER_S) if spec.get("hold") else None
+    with tempfile.TemporaryDirectory() as tmp:
+        r = rollout(
+            policy,
+            task,
+            seed,
+            tmp,
+            compensation=spec["compensation"],
+            variant=stains,
+            wbc_config=wbc_config,
+            subscribers=subscribers,
+            max_seconds=max_seconds,
+        )
+    stage = int(r["stage"])
+    return {
+        "variant": variant,
+        "task": task,
+        "seed": seed,
+        "policy": str(policy),
+        "stage": stage,
+        "stages": [stage > k for k in range(N_STAGES)],
+        "success": stage == N_STAGES,
+        "fell": bool(r["fell"]),
+        "seconds": r["sim_s"],
+        "wall_s": r["wall_s"],
+        "stage_times_s": r["stage_times_s"],
+        "metrics": r["metrics"],
+        "query": r["query"],
+    }
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker: N workers use N cores
+
+
+def _trials_local(todo, policies, videos, workers: int, max_seconds) -> Iterable[dict]:
+    if workers <= 1:
+        for v, t, s in todo:
+            yield run_trial(v, t, s, policies, videos.get((v, t, s)), max_seconds)
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # spawn: MuJoCo's EGL contexts and torch's threads do not survive a fork
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker) as pool:
+        futures = [pool.submit(run_trial, v, t, s, policies, videos.get((v, t, s)), max_seconds) for v, t, s in todo]
+        for f in as_completed(futures):
+            yield f.result()
+
+
+def _trials_ray(todo, policies, videos, address: str, max_seconds) -> Iterable[dict]:
+    try:
+        import ray
+    except ImportError as e:
+        raise RuntimeError("--ray needs Ray: pip install 'fwbc[ray]'") from e
+    if address == "local":
+        ray.init(local_mode=True, ignore_reinit_error=True, include_dashboard=False)
+    else:
+        ray.init(address=address, ignore_reinit_error=True)
+    remote = ray.remote(num_cpus=1)(run_trial)
+    pending = [remote.remote(v, t, s, policies, videos.get((v, t, s)), max_seconds) for v, t, s in todo]
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(ready[0])
+
+
+def run_bench(
+    variants: list[str],
+    tasks: list[str],
+    seeds: list[int],
+    out_dir: str | os.PathLike,
+    *,
+    policies: dict[str, str] | None = None,
+    workers: int = 1,
+    ray_address: str | None = None,
+    videos: bool = True,
+    max_seconds: float | None = None,
+    progress: bool = True,
+    trial: Callable | None = None,
+) -> list[dict]:
+    """Every (variant, task, seed) trial not yet in OUT/trials.jsonl, then the tables, the funnel
+    plot and the records (OUT/results.json). Videos: the first seed of every variant × task.
+    OUT/bench.json keeps the settings a record depends on (policies, time limit); continuing a run
+    with other settings is refused, since its old and new trials would not be comparable."""
+    for v in variants:
+        if v not in VARIANTS:
+            raise ValueError(f"unknown variant {v!r}; choose from {', '.join(VARIANTS)}")
+    for t in tasks:
+        if t not in TASKS:
+            raise ValueError(f"unknown task {t!r}; choose from {', '.join(TASKS)}")
+    if not seeds:
+        raise ValueError("no seeds")
+    policies = {**POLICIES, **(policies or {})}
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = {"policies": policies, "max_seconds": max_seconds}
+    meta = out / "bench.json"
+    if meta.exists() and (old := json.loads(meta.read_text())) != settings:
+        raise ValueError(f"{out}: its trials were run with {old}, not {settings}: use another --out")
+    meta.write_text(json.dumps(settings, indent=2))
+    log = TrialLog(out / "trials.jsonl", key=lambda r: (r["variant"], r["task"], r["seed"]))
+    todo = [(v, t, s) for s in seeds for t in tasks for v in variants if (v, t, s) not in log]
+    vid = {}
+    if videos:
+        (out / "videos").mkdir(exist_ok=True)
+        vid = {(v, t, seeds[0]): str(out / "videos" / f"{v}_{t}_{seeds[0]}.mp4") for v in variants for t in tasks}
+        vid = {k: p for k, p in vid.items() if not VARIANTS[k[0]].get("operator")}
+    if trial is not None:  # a caller's trial function (tests), run in-process
+        stream = (trial(v, t, s, policies, vid.get((v, t, s)), max_seconds) for v, t, s in todo)
+    elif ray_address:
+        stream = _trials_ray(todo, policies, vid, ray_address, max_seconds)
+    else:
+        stream = _trials_local(todo, policies, vid, workers, max_seconds)
+    for rec in tqdm(stream, total=len(todo), desc="bench success", unit="trial", disable=not progress):
+        log.append(rec)
+    rows = [log.done[(v, t, s)] for s in seeds for t in tasks for v in variants]
+    (out / "results.json").write_text(json.dumps(rows, indent=1))
+    report = summarise(rows, variants, tasks)
+    (out / "summary.json").write_text(json.dumps(report, indent=1))
+    (out / "table.md").write_text(markdown(report))
+    (out / "table.tex").write_text(latex(report))
+    plot_funnel(report, out / "funnel.png")
+    return rows
+
+
+# ---------------------------------------------------------------- statistics
+
+
+def bootstrap_ci(x: np.ndarray, n_boot: int = 10_000, seed: int = 0) -> tuple[float, float]:
+    """95 % percentile-bootstrap interval of the mean of x (rows resampled with replacement)."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return (float("nan"), float("nan"))
+    rng = np.random.default_rng(seed)
+    means = x[rng.integers(0, x.size, size=(n_boot, x.size))].mean(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return (float(lo), float(hi))
+
+
+def _stage_matrix(rows: list[dict], variant: str, task: str) -> tuple[list[int], np.ndarray]:
+    rs = sorted((r for r in rows if r["variant"] == variant and r["task"] == task), key=lambda r: r["seed"])
+    return [r["seed"] for r in rs], np.array([r["stages"] for r in rs], dtype=float).reshape(-1, N_STAGES)
+
+
+def summarise(rows: list[dict], variants: list[str], tasks: list[str]) -> dict:
+    """Per cell: n, per-stage success with intervals, falls; the component ablation; paired
+    differences of final-stage success (and of each component) between variants on common seeds."""
+    cells = {}
+    for v in variants:
+        for t in tasks:
+            seeds, m = _stage_matrix(rows, v, t)
+            if not seeds:
+                continue
+            cells[f"{v}/{t}"] = {
+                "variant": v,
+                "task": t,
+                "n": len(seeds),
+                "stage_rate": m.mean(axis=0).tolist(),
+                "stage_ci": [bootstrap_ci(m[:, k]) for k in range(N_STAGES)],
+                "fell": int(sum(r["fell"] for r in rows if r["variant"] == v and r["task"] == t)),
+            }
+    components = {}
+    for v in variants:
+        comp = {}
+        for name, t, k in COMPONENTS:
+            seeds, m = _stage_matrix(rows, v, t)
+            if seeds:
+                comp[name] = {"rate": float(m[:, k - 1].mean()), "ci": bootstrap_ci(m[:, k - 1]), "n": len(seeds)}
+        if len(comp) == len(COMPONENTS):
+            comp["average"] = {"rate": float(np.mean([c["rate"] for c in comp.values()]))}
+        components[v] = comp
+    paired = []
+    for i, a in enumerate(variants):
+        for b in variants[i + 1 :]:
+            for t in tasks:
+                sa, ma = _stage_matrix(rows, a, t)
+                sb, mb = _stage_matrix(rows, b, t)
+                common = sorted(set(sa) & set(sb))
+                if not common:
+                    continue
+                ia = [sa.index(s) for s in common]
+                ib = [sb.index(s) for s in common]
+                d = ma[ia, -1] - mb[ib, -1]
+                paired.append(
+                    {"a": a, "b": b, "task": t, "n": len(common), "diff": float(d.mean()), "ci": bootstrap_ci(d)}
+                )
+    return {"variants": variants, "tasks": tasks, "cells": cells, "components": components, "paired": paired}
+
+
+# ---------------------------------------------------------------- tables and plots
+
+
+def _pct(rate: float, ci=None) -> str:
+    s = f"{100 * rate:.0f}"
+    return s if ci is None else f"{s} [{100 * ci[0]:.0f}, {100 * ci[1]:.0f}]"
+
+
+def markdown(report: dict) -> str:
+    out = []
+    for t in report["tasks"]:
+        names = STAGE_NAMES[t]
+        out += [f"### {t}", "", "| variant | n | " + " | ".join(f"S{k + 1} {n}" for k, n in enumerate(names)) + " | fell |"]
+        out.append("|---|---|" + "---|" * N_STAGES + "---|")
+        for v in report["variants"]:
+            c = report["cells"].get(f"{v}/{t}")
+            if c:
+                stages = " | ".join(_pct(r, ci) for r, ci in zip(c["stage_rate"], c["stage_ci"], strict=True))
+                out.append(f"| {v} | {c['n']} | {stages} | {c['fell']} |")
+        out.append("")
+    cols = [c[0] for c in COMPONENTS]
+    out += ["### Component ablation (success %, 95 % bootstrap CI)", ""]
+    out += ["| variant | " + " | ".join(cols) + " | average |", "|---|" + "---|" * (len(cols) + 1)]
+    for v, comp in report["components"].items():
+        if "average" in comp:
+            out.append(
+                f"| {v} | "
+                + " | ".join(_pct(comp[c]["rate"], comp[c]["ci"]) for c in cols)
+                + f" | {_pct(comp['average']['rate'])} |"
+            )
+    out += ["", "### Paired differences of final-stage success (a − b, points, 95 % bootstrap CI over common seeds)", ""]
+    out += ["| a | b | task | n | a − b |", "|---|---|---|---|---|"]
+    for p in report["paired"]:
+        out.append(f"| {p['a']} | {p['b']} | {p['task']} | {p['n']} | {_pct(p['diff'], p['ci'])} |")
+    return "\n".join(out) + "\n"
+
+
+def latex(report: dict) -> str:
+    """The paper's stage-success table: one block of rows per task, stages S1–S5 as columns."""
+    lines = [
+        r"\begin{tabular}{ll" + "c" * N_STAGES + "}",
+        r"\toprule",
+        r"Task & Method & " + " & ".join(f"S{k + 1}" for k in range(N_STAGES)) + r" \\",
+        r"\midrule",
+    ]
+    for t in report["tasks"]:
+        for v in report["variants"]:
+            c = report["cells"].get(f"{v}/{t}")
+            if c:
+                cells = " & ".join(
+                    f"{100 * r:.0f}\\,[{100 * ci[0]:.0f},{100 * ci[1]:.0f}]"
+                    for r, ci in zip(c["stage_rate"], c["stage_ci"], strict=True)
+                )
+                lines.append(f"{t.replace('_', ' ')} & {v.replace('_', r'\_')} & {cells} \\\\")
+        lines.append(r"\midrule")
+    lines[-1] = r"\bottomrule"
+    lines.append(r"\end{tabular}")
+    return "\n".join(lines) + "\n"
+
+
+def plot_funnel(report: dict, path: str | Path) -> Path:
+    """Stage funnel: success rate at each stage per variant, one panel per task, 95 % CI bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = report["tasks"]
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.4), squeeze=False)
+    for ax, t in zip(axes[0], tasks, strict=True):
+        for v in report["variants"]:
+            c = report["cells"].get(f"{v}/{t}")
+            if not c:
+                continue
+            r = 100 * np.array(c["stage_rate"])
+            ci = 100 * np.array(c["stage_ci"])
+            x = np.arange(1, N_STAGES + 1)
+            ax.errorbar(x, r, yerr=[r - ci[:, 0], ci[:, 1] - r], marker="o", capsize=3, label=f"{v} (n={c['n']})")
+        ax.set_xticks(range(1, N_STAGES + 1), [f"S{k}\n{n}" for k, n in enumerate(STAGE_NAMES[t], 1)], fontsize=7)
+        ax.set_ylim(-5, 105)
+        ax.set_ylabel("trials reaching the stage (%)")
+        ax.set_title(t)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,112 @@
+"""`fwbc bench success`: trials, resumability, settings, intervals, paired differences, tables;
+one real closed-loop trial per path (in-process and in worker processes)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from fwbc.eval import success_bench as sb
+
+
+def _fake(stage_of):
+    calls = []
+
+    def trial(variant, task, seed, policies, video, max_seconds):
+        calls.append((variant, task, seed))
+        stage = stage_of(variant, task, seed)
+        return {
+            "variant": variant,
+            "task": task,
+            "seed": seed,
+            "stage": stage,
+            "stages": [stage > k for k in range(5)],
+            "success": stage == 5,
+            "fell": False,
+        }
+
+    return trial, calls
+
+
+def test_stain_family_is_one_in_domain_in_three():
+    fam = [sb.stain_family(s) for s in range(50000, 50030)]
+    assert fam.count("id") == 10 and fam.count("ood") == 20
+    assert all(fam[i : i + 3].count("id") == 1 for i in range(0, 30, 3))
+
+
+def test_bootstrap_interval_covers_the_mean_and_shrinks_with_n():
+    x = np.r_[np.ones(13), np.zeros(12)]
+    lo, hi = sb.bootstrap_ci(x)
+    assert lo < x.mean() < hi and 0.3 < lo < 0.4 and 0.6 < hi < 0.75
+    lo2, hi2 = sb.bootstrap_ci(np.tile(x, 4))
+    assert hi2 - lo2 < 0.6 * (hi - lo)
+    assert sb.bootstrap_ci(np.ones(10)) == (1.0, 1.0)
+
+
+def test_bench_resumes_refuses_other_settings_and_reports(tmp_path):
+    # fwbc finishes everything; pi05 stops after Manipulate on the door, at Approach on wiping
+    def stage_of(v, t, s):
+        if v == "fwbc":
+            return 5
+        return 3 if t.startswith("door") else 1
+
+    trial, calls = _fake(stage_of)
+    out = tmp_path / "bench"
+    args = (["pi05", "fwbc"], ["door", "door_no_closer", "wipe"])
+    sb.run_bench(*args, [1, 2], out, trial=trial, videos=False, progress=False)
+    assert len(calls) == 12
+    rows = sb.run_bench(*args, [1, 2, 3], out, trial=trial, videos=False, progress=False)
+    assert len(calls) == 18 and len(rows) == 18  # the finished trials were not run again
+    with pytest.raises(ValueError, match="not"):
+        sb.run_bench(*args, [1], out, trial=trial, videos=False, progress=False, max_seconds=5.0)
+
+    rep = json.loads((out / "summary.json").read_text())
+    door = rep["cells"]["pi05/door"]
+    assert door["n"] == 3 and door["stage_rate"] == [1.0, 1.0, 1.0, 0.0, 0.0]
+    comp = rep["components"]
+    assert comp["fwbc"]["average"]["rate"] == 1.0
+    assert comp["pi05"]["handle press"]["rate"] == 1.0 and comp["pi05"]["push w/ closer"]["rate"] == 0.0
+    assert comp["pi05"]["board cleaned"]["rate"] == 0.0 and comp["pi05"]["average"]["rate"] == 0.25
+    pair = next(p for p in rep["paired"] if p["task"] == "wipe")
+    assert (pair["a"], pair["b"], pair["n"], pair["diff"]) == ("pi05", "fwbc", 3, -1.0)
+    md = (out / "table.md").read_text()
+    assert "S3 Manipulate" in md and "S3 Wiping" in md and "| pi05 | fwbc | door | 3 | -100 [-100, -100] |" in md
+    tex = (out / "table.tex").read_text()
+    assert tex.count(r"\\") >= 7 and r"fwbc\_gt" not in tex and "pi05" in tex
+    assert (out / "funnel.png").stat().st_size > 10_000
+
+
+def test_paired_differences_use_only_common_seeds(tmp_path):
+    trial, _ = _fake(lambda v, t, s: 5 if (v == "fwbc" or s == 1) else 0)
+    out = tmp_path / "b"
+    sb.run_bench(["pi05"], ["door"], [1, 2], out, trial=trial, videos=False, progress=False)
+    rows = json.loads((out / "results.json").read_text())
+    rows += sb.run_bench(["fwbc"], ["door"], [2, 3], tmp_path / "c", trial=trial, videos=False, progress=False)
+    rep = sb.summarise(rows, ["pi05", "fwbc"], ["door"])
+    (p,) = rep["paired"]
+    assert p["n"] == 1 and p["diff"] == -1.0  # seed 2 only: pi05 0, fwbc 1
+
+
+def test_unknown_variant_or_task_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="unknown variant"):
+        sb.run_bench(["pi0"], ["door"], [1], tmp_path)
+    with pytest.raises(ValueError, match="unknown task"):
+        sb.run_bench(["pi05"], ["pick"], [1], tmp_path)
+
+
+def test_real_trials_in_process_and_in_workers_agree(tmp_path):
+    """A short real rollout (1.5 s of sim: the approach) through the shipped policy, once in
+    process and once in two worker processes: the same seed gives the same record."""
+    rec = sb.run_trial("pi05_hold", "door", 7, max_seconds=1.5)
+    assert rec["policy"] == sb.POLICIES["none"] and rec["seconds"] == pytest.approx(1.5, abs=0.01)
+    assert rec["stages"] == [False] * 5 and rec["query"]["n"] >= 2
+    rows = sb.run_bench(
+        ["pi05_hold", "fwbc"], ["door"], [7], tmp_path, workers=2, max_seconds=1.5, videos=False, progress=False
+    )
+    hold = next(r for r in rows if r["variant"] == "pi05_hold")
+    assert {k: hold[k] for k in ("stage", "seconds", "stage_times_s")} == {
+        k: rec[k] for k in ("stage", "seconds", "stage_times_s")
+    }
+    assert hold["metrics"].keys() == rec["metrics"].keys()
+    for k, v in rec["metrics"].items():  # torch's thread count may move the last bits of an action
+        assert hold["metrics"][k] == (pytest.approx(v, abs=1e-3) if isinstance(v, float) else v)
