@@ -368,7 +368,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("collect", help="scripted-teleoperation episodes -> WL&Arm-Sim dataset (200 Hz + LeRobot 15 Hz)")
     c.add_argument("--task", choices=TASKS)
-    c.add_argument("--mix", choices=["paper", "force"], help="paper: the paper's composition; force: door, door without closer, wiping (the stage-success tasks)")
+    c.add_argument(
+        "--mix",
+        choices=["paper", "force"],
+        help="paper: the paper's composition; force: door, door without closer, wiping (the stage-success tasks)",
+    )
     c.add_argument("--episodes", type=int, default=1)
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--out", required=True)

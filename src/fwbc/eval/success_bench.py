@@ -300,7 +300,8 @@ def markdown(report: dict) -> str:
     out = []
     for t in report["tasks"]:
         names = STAGE_NAMES[t]
-        out += [f"### {t}", "", "| variant | n | " + " | ".join(f"S{k + 1} {n}" for k, n in enumerate(names)) + " | fell |"]
+        head = " | ".join(f"S{k + 1} {n}" for k, n in enumerate(names))
+        out += [f"### {t}", "", f"| variant | n | {head} | fell |"]
         out.append("|---|---|" + "---|" * N_STAGES + "---|")
         for v in report["variants"]:
             c = report["cells"].get(f"{v}/{t}")
@@ -318,7 +319,7 @@ def markdown(report: dict) -> str:
                 + " | ".join(_pct(comp[c]["rate"], comp[c]["ci"]) for c in cols)
                 + f" | {_pct(comp['average']['rate'])} |"
             )
-    out += ["", "### Paired differences of final-stage success (a − b, points, 95 % bootstrap CI over common seeds)", ""]
+    out += ["", "### Paired differences of final-stage success (a − b, points, 95 % bootstrap CI, common seeds)", ""]
     out += ["| a | b | task | n | a − b |", "|---|---|---|---|---|"]
     for p in report["paired"]:
         out.append(f"| {p['a']} | {p['b']} | {p['task']} | {p['n']} | {_pct(p['diff'], p['ci'])} |")
