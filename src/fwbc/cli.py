@@ -96,6 +96,7 @@ def _rollout(args: argparse.Namespace) -> int:
         rtc=args.rtc,
         api_key=_read_api_key(args.api_key_file),
         faults=args.fault,
+        noise_scale=args.noise_scale,
     )
     keys = (
         "task",
@@ -311,6 +312,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             tokenizer=args.tokenizer,
             gradient_checkpointing=args.gradient_checkpointing,
             num_workers=args.workers,
+            ema_decay=args.ema_decay,
         )
     )
     print(f"checkpoint: {last}")
@@ -400,6 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--rtc", action="store_true", help="real-time chunking (LeRobot's RTC guidance)")
     ro.add_argument("--api-key-file", default=None, help="API key for a ws:// policy server")
     ro.add_argument("--fault", default="", help="inject faults, e.g. torque_dropout,policy_stall_200 (docs/runtime.md)")
+    ro.add_argument(
+        "--noise-scale", type=float, default=None, help="flow-matching noise scale, 0 = deterministic (default: ckpt)"
+    )
     ro.add_argument("--quiet", action="store_true", help="no progress bar")
     ro.set_defaults(func=_rollout)
 
@@ -482,7 +487,7 @@ def build_parser() -> argparse.ArgumentParser:
     pt = pol.add_parser("train", help="fine-tune pi05_force on a collected dataset (checkpoint/resume)")
     pt.add_argument("--data", required=True, help="a `fwbc collect` folder with its LeRobot export")
     pt.add_argument("--out", required=True)
-    pt.add_argument("--preset", default="tiny", choices=["tiny", "pi05"])
+    pt.add_argument("--preset", default="tiny", choices=["tiny", "small", "pi05"])
     pt.add_argument("--force", default="estimated", choices=["none", "estimated", "gt"])
     pt.add_argument("--steps", type=int, default=1500)
     pt.add_argument("--batch", type=int, default=16)
@@ -492,6 +497,7 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--estimator", default=None, help="HSR-Force checkpoint for --force estimated (default: shipped)")
     pt.add_argument("--pretrained", default=None, help="π0.5 / pi05_force weights to start from (strict)")
     pt.add_argument("--workers", type=int, default=0, help="data-loader worker processes")
+    pt.add_argument("--ema-decay", type=float, default=0.0, help="> 0: ship the weights' moving average (e.g. 0.999)")
     pt.add_argument("--tokenizer", default=None, help="tokenizer name or local folder (pi05 preset: PaliGemma's)")
     pt.add_argument("--gradient-checkpointing", action="store_true", help="recompute activations (pi05 on one GPU)")
     pt.set_defaults(func=_policy_train)

@@ -121,3 +121,49 @@ def test_lerobots_own_training_script_trains_pi05_force(policy_dataset, tmp_path
 
     policy = PI05ForcePolicy.from_pretrained(ck, local_files_only=True)  # strict: every key present
     assert policy.config.force_source == "gt"
+
+
+def test_weight_ema_averages_and_swaps_back():
+    from fwbc.policy.train import WeightEMA
+
+    lin = torch.nn.Linear(2, 1, bias=False)
+    with torch.no_grad():
+        lin.weight.fill_(0.0)
+    ema = WeightEMA(lin, decay=0.5)
+    with torch.no_grad():
+        lin.weight.fill_(1.0)
+    ema.update(lin)  # ramp: d = min(0.5, 2/11) → 0 + (1 − 2/11)·1
+    assert torch.allclose(ema.shadow["weight"], torch.full((1, 2), 9 / 11))
+    ema.swap(lin)
+    assert torch.allclose(lin.weight, torch.full((1, 2), 9 / 11))
+    ema.swap(lin)
+    assert torch.equal(lin.weight, torch.ones(1, 2))
+
+
+def test_ema_training_ships_the_average_and_resumes_from_the_raw_weights(policy_dataset, tmp_path):
+    from safetensors.torch import load_file
+
+    out = tmp_path / "ema"
+    args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "4", "--force", "none"]
+    assert main([*args, "--steps", "3", "--ema-decay", "0.9", "--save-every", "3"]) == 0
+    raw = load_file(str(out / "last" / "training_state" / "raw_model.safetensors"))
+    shipped, _, _ = load_policy(out)
+    key = "model.action_in_proj.weight"
+    assert not torch.equal(raw[key], shipped.state_dict()[key])  # the shipped weights are the average
+    state = json.loads((out / "last" / "training_state" / "training_step.json").read_text())
+    assert state["ema_updates"] == 3 and state["ema_decay"] == 0.9
+    assert main([*args, "--steps", "5", "--ema-decay", "0.5", "--resume"]) == 2  # another decay: refused
+    assert main([*args, "--steps", "5", "--ema-decay", "0.9", "--resume"]) == 0
+    state = json.loads((out / "last" / "training_state" / "training_step.json").read_text())
+    assert (state["step"], state["ema_updates"]) == (5, 5)
+
+
+def test_small_preset_is_larger_than_tiny_and_runs_pi05s_path():
+    from fwbc.policy.configuration_pi05_force import small_config, tiny_config
+    from fwbc.policy.modeling_pi05_force import PI05ForcePytorch
+
+    def n_params(cfg):
+        return sum(p.numel() for p in PI05ForcePytorch(cfg).parameters())
+
+    tiny, small = n_params(tiny_config(force_source="none")), n_params(small_config(force_source="none"))
+    assert small > 3 * tiny and small_config().image_resolution == (64, 64)

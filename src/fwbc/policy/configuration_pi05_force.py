@@ -61,6 +61,9 @@ class PI05ForceConfig(PI05Config):
     tiny_vision_depth: int = 1
     tiny_vision_heads: int = 2
     tiny_patch_size: int = 8
+    # flow-matching noise scale at inference (1 = π0.5's N(0, I); 0 = deterministic, the flow's
+    # image of the origin): an inference setting that ships with the checkpoint (docs/policy.md)
+    inference_noise_scale: float = 1.0
     # names of the action dimensions grouped for evaluation (set from the dataset by fwbc)
     action_groups: dict[str, list[int]] = field(default_factory=dict)
 
@@ -70,6 +73,8 @@ class PI05ForceConfig(PI05Config):
             raise ValueError(f"size_preset must be one of {SIZE_PRESETS}, got {self.size_preset!r}")
         if self.force_source not in FORCE_SOURCES:
             raise ValueError(f"force_source must be one of {FORCE_SOURCES}, got {self.force_source!r}")
+        if not 0.0 <= self.inference_noise_scale <= 1.0:
+            raise ValueError(f"inference_noise_scale must be in [0, 1], got {self.inference_noise_scale}")
         if self.force_k < 1 or self.force_channels < 1 or self.force_n_tokens < 1:
             raise ValueError("force_k, force_channels and force_n_tokens must be ≥ 1")
 
@@ -83,6 +88,24 @@ class PI05ForceConfig(PI05Config):
     @property
     def force_batch_keys(self) -> tuple[str, str] | None:
         return None if self.force_source == "none" else force_keys(self.force_source)
+
+
+# the "small" CPU preset: the tiny backbone code at 4x the width and depth, 64 px images (no resize)
+SMALL_SIZES = dict(
+    image_resolution=(64, 64),
+    tiny_width=128,
+    tiny_expert_width=128,
+    tiny_depth=4,
+    tiny_mlp_dim=512,
+    tiny_vision_width=64,
+    tiny_vision_depth=2,
+    tiny_vision_heads=4,
+)
+
+
+def small_config(**overrides) -> PI05ForceConfig:
+    """The larger CPU preset (issue 14): π0.5's code path at ≈ 2 M parameters, 64 px frames."""
+    return tiny_config(**{**SMALL_SIZES, **overrides})
 
 
 def tiny_config(**overrides) -> PI05ForceConfig:

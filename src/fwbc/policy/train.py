@@ -10,6 +10,9 @@ rebuilt from the 200 Hz stream (fwbc.policy.data); with `--force gt` LeRobot's o
 Checkpoints (`OUT/last/`, replaced atomically every `save_every` steps and at the end):
   pretrained_model/  config.json + model.safetensors (policy.save_pretrained) + dataset_stats.safetensors
   training_state/    optimizer (LeRobot's safetensors format), scheduler, step and seed (JSON)
+With `ema_decay` > 0 the pretrained model holds the weights' exponential moving average (what is
+evaluated and shipped) and training_state/raw_model.safetensors the raw weights the optimizer
+continues from.
 `--resume` continues the optimizer, scheduler and step exactly; the data order after a resume is a
 fresh shuffle seeded by (seed, step).
 """
@@ -24,11 +27,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file, load_model, save_file, save_model
 from tqdm import tqdm
 
 from fwbc.data.checkpoint import SHIPPED, shipped
-from fwbc.policy.configuration_pi05_force import PI05ForceConfig, force_keys, tiny_config
+from fwbc.policy.configuration_pi05_force import PI05ForceConfig, force_keys, small_config, tiny_config
 from fwbc.policy.data import PolicyDataset, split_episodes, train_stats
 
 ACTION_GROUPS = {"arm": list(range(0, 6)), "gripper": [6], "base": [7, 8, 9]}
@@ -51,15 +54,18 @@ class TrainArgs:
     pretrained: str | None = None  # a π0.5 / pi05_force checkpoint to start from (strictly loaded)
     tokenizer: str | None = None  # tokenizer name or folder (default: tiny → bundled, pi05 → PaliGemma's)
     gradient_checkpointing: bool = False  # recompute activations in backward (needed for pi05 on one GPU)
+    ema_decay: float = 0.0  # > 0: the checkpoint's weights are an exponential moving average (issue 14)
     progress: bool = True
 
 
 def make_config(preset: str, force: str, **overrides) -> PI05ForceConfig:
     if preset == "tiny":
         return tiny_config(force_source=force, **overrides)
+    if preset == "small":
+        return small_config(force_source=force, **overrides)
     if preset == "pi05":  # the real size (gemma_2b + gemma_300m), bfloat16 weights, 224 px, chunk 15
         return PI05ForceConfig(force_source=force, dtype="bfloat16", chunk_size=15, n_action_steps=8, **overrides)
-    raise ValueError(f"unknown preset {preset!r} (tiny, pi05)")
+    raise ValueError(f"unknown preset {preset!r} (tiny, small, pi05)")
 
 
 def set_features(cfg: PI05ForceConfig, meta) -> None:
@@ -89,7 +95,35 @@ def tensors_to_stats(flat: dict[str, torch.Tensor]) -> dict[str, dict[str, torch
     return out
 
 
-def save_checkpoint(out: Path, policy, optimizer, scheduler, step: int, args: TrainArgs, stats: dict) -> Path:
+class WeightEMA:
+    """Exponential moving average of the trainable weights (the decay ramps up as
+    (1 + n)/(10 + n) over the first updates, so early averages are not dominated by the init)."""
+
+    def __init__(self, model, decay: float, updates: int = 0):
+        self.decay, self.updates = float(decay), int(updates)
+        self.shadow = {k: v.detach().clone() for k, v in model.state_dict().items() if v.dtype.is_floating_point}
+
+    @torch.no_grad()
+    def update(self, model) -> None:
+        self.updates += 1
+        d = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        for k, v in model.state_dict().items():
+            if k in self.shadow:
+                self.shadow[k].lerp_(v.detach(), 1.0 - d)
+
+    @torch.no_grad()
+    def swap(self, model) -> None:
+        """Exchange the model's weights and the average (call twice to restore)."""
+        state = model.state_dict()
+        for k, v in self.shadow.items():
+            tmp = state[k].detach().clone()
+            state[k].copy_(v)
+            v.copy_(tmp)
+
+
+def save_checkpoint(
+    out: Path, policy, optimizer, scheduler, step: int, args: TrainArgs, stats: dict, ema: WeightEMA | None = None
+) -> Path:
     from lerobot.optim.optimizers import save_optimizer_state
     from lerobot.optim.schedulers import save_scheduler_state
 
@@ -97,12 +131,28 @@ def save_checkpoint(out: Path, policy, optimizer, scheduler, step: int, args: Tr
     if tmp.exists():
         shutil.rmtree(tmp)
     (tmp / "training_state").mkdir(parents=True)
-    policy.save_pretrained(tmp / "pretrained_model")
+    if ema is not None:
+        save_model(policy, str(tmp / "training_state" / "raw_model.safetensors"))  # handles tied weights
+        ema.swap(policy)
+        try:
+            policy.save_pretrained(tmp / "pretrained_model")
+        finally:
+            ema.swap(policy)
+    else:
+        policy.save_pretrained(tmp / "pretrained_model")
     save_file(stats_to_tensors(stats), str(tmp / "pretrained_model" / "dataset_stats.safetensors"))
     save_processors(policy.config, stats, tmp / "pretrained_model")
     save_optimizer_state(optimizer, tmp / "training_state")
     save_scheduler_state(scheduler, tmp / "training_state")
-    state = {"step": step, "seed": args.seed, "force": args.force, "preset": args.preset, "data": str(args.data)}
+    state = {
+        "step": step,
+        "seed": args.seed,
+        "force": args.force,
+        "preset": args.preset,
+        "data": str(args.data),
+        "ema_decay": args.ema_decay,
+        "ema_updates": ema.updates if ema is not None else 0,
+    }
     (tmp / "training_state" / "training_step.json").write_text(json.dumps(state, indent=2))
     final = out / "last"
     if final.exists():
@@ -182,13 +232,23 @@ def train(args: TrainArgs) -> Path:
     probe = PolicyDataset(args.data, 1, progress=args.progress, with_estimated=False)
     train_eps, _ = split_episodes(probe.meta.total_episodes, args.heldout_fraction)
     start_step = 0
+    ema = None
     if args.resume and last.exists():
         state = json.loads((last / "training_state" / "training_step.json").read_text())
-        if (state["force"], state["preset"]) != (args.force, args.preset):
-            raise ValueError(f"{last} was trained with force={state['force']}, preset={state['preset']}")
+        if (state["force"], state["preset"], state.get("ema_decay", 0.0)) != (args.force, args.preset, args.ema_decay):
+            raise ValueError(
+                f"{last} was trained with force={state['force']}, preset={state['preset']}, "
+                f"ema_decay={state.get('ema_decay', 0.0)}"
+            )
         policy, _, _ = load_policy(last)
         cfg = policy.config
         start_step = int(state["step"])
+        if args.ema_decay > 0:  # the loaded weights are the average: it resumes as the EMA, raw weights underneath
+            ema = WeightEMA(policy, args.ema_decay, int(state["ema_updates"]))
+            raw = str(last / "training_state" / "raw_model.safetensors")
+            missing, unexpected = load_model(policy, raw, strict=False)
+            if missing or unexpected:
+                raise ValueError(f"{last}: raw weights do not match (missing {missing}, unexpected {unexpected})")
     else:
         extra = {"tokenizer_name": args.tokenizer} if args.tokenizer else {}
         extra["gradient_checkpointing"] = args.gradient_checkpointing
@@ -199,6 +259,8 @@ def train(args: TrainArgs) -> Path:
             from safetensors.torch import load_file as load_weights
 
             load_strict(policy, load_weights(str(Path(args.pretrained) / "model.safetensors")), args.pretrained)
+    if args.ema_decay > 0 and ema is None:
+        ema = WeightEMA(policy, args.ema_decay)
     ds = PolicyDataset(
         args.data,
         cfg.chunk_size,
@@ -210,6 +272,8 @@ def train(args: TrainArgs) -> Path:
     stats = train_stats(probe.meta, probe.lerobot.hf_dataset, train_eps)  # never the held-out episodes
     if start_step == 0:
         _fit_force_normalisation(policy, ds, cfg)
+        if ema is not None:  # the fitted statistics are buffers: the average starts from them
+            ema = WeightEMA(policy, args.ema_decay)
     pre, _ = make_pi05_force_pre_post_processors(cfg, stats)
     optimizer = cfg.get_optimizer_preset().build(policy.get_optim_params())
     scheduler = cfg.get_scheduler_preset().build(optimizer, num_training_steps=args.steps)
@@ -242,13 +306,15 @@ def train(args: TrainArgs) -> Path:
             optimizer.step()
             scheduler.step()
             optimizer.zero_grad(set_to_none=True)
+            if ema is not None:
+                ema.update(accelerator.unwrap_model(policy))
             step += 1
             losses.append(float(loss.detach()))
             bar.update(1)
             bar.set_postfix(loss=f"{sum(losses[-50:]) / len(losses[-50:]):.4f}")
             if step % args.save_every == 0 or step >= args.steps:
                 if accelerator.is_main_process:
-                    save_checkpoint(out, accelerator.unwrap_model(policy), optimizer, scheduler, step, args, stats)
+                    save_checkpoint(out, accelerator.unwrap_model(policy), optimizer, scheduler, step, args, stats, ema)
                 accelerator.wait_for_everyone()
             if step >= args.steps:
                 break

@@ -377,7 +377,14 @@ class LocalPolicy:
     `ActionQueue`, whose index-per-15-Hz-step consumption does not fit a time-indexed executor that
     interpolates to 200 Hz; latency is tracked by the actor (in sim time) rather than `LatencyTracker`."""
 
-    def __init__(self, checkpoint, image_px: int | None = None, seed: int = 0, rtc: bool = False):
+    def __init__(
+        self,
+        checkpoint,
+        image_px: int | None = None,
+        seed: int = 0,
+        rtc: bool = False,
+        noise_scale: float | None = None,
+    ):
 
         from fwbc.policy.train import load_policy
 
@@ -386,6 +393,9 @@ class LocalPolicy:
         self.spec = PolicySpec.from_config(self.policy.config)
         check_compatible(self.spec, image_px)
         self.seed, self.n_queries = seed, 0
+        if noise_scale is not None and not 0.0 <= noise_scale <= 1.0:
+            raise ValueError(f"noise_scale must be in [0, 1], got {noise_scale}")
+        self.noise_scale = noise_scale  # None: the checkpoint's inference_noise_scale
         self.rtc = bool(rtc)
         if self.rtc:
             from lerobot.policies.rtc.configuration_rtc import RTCConfig
@@ -412,6 +422,7 @@ class LocalPolicy:
         self.n_queries += 1
         gen = torch.Generator().manual_seed(int(noise_seed))
         noise = torch.randn(1, cfg.chunk_size, cfg.max_action_dim, generator=gen)
+        noise = noise * (cfg.inference_noise_scale if self.noise_scale is None else self.noise_scale)
         kwargs = {}
         if self.rtc and self._raw is not None:
             start = int(round((obs.t_s - self._raw_t_obs) * self.spec.fps))

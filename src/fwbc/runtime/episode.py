@@ -186,19 +186,23 @@ def _latency_summary(queries: list[dict]) -> dict:
     }
 
 
-def make_policy(policy: str, seed: int = 0, rtc: bool = False, api_key: str | None = None):
+def make_policy(
+    policy: str, seed: int = 0, rtc: bool = False, api_key: str | None = None, noise_scale: float | None = None
+):
     """A policy by shipped name (tiny_none, tiny_estimated, tiny_gt), checkpoint folder, or the
     ws:// URL of a policy server (`fwbc serve`)."""
     if str(policy).startswith(("ws://", "wss://")):
         if rtc:
             raise ValueError("--rtc needs a local policy (the websocket protocol carries no chunk prefix)")
+        if noise_scale is not None:
+            raise ValueError("--noise-scale needs a local policy (the server applies its checkpoint's setting)")
         from fwbc.runtime.serve import RemotePolicy
 
         try:
             return RemotePolicy(str(policy), api_key=api_key, seed=seed)
         except OSError as e:  # refused, unreachable, handshake rejected
             raise ValueError(f"{policy}: cannot reach the policy server: {e}") from e
-    return LocalPolicy(policy, seed=seed, rtc=rtc)
+    return LocalPolicy(policy, seed=seed, rtc=rtc, noise_scale=noise_scale)
 
 
 def rollout(
@@ -222,6 +226,7 @@ def rollout(
     rtc: bool = False,
     api_key: str | None = None,
     faults: str = "",
+    noise_scale: float | None = None,
 ) -> dict:
     """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
     estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
@@ -229,7 +234,7 @@ def rollout(
     from fwbc.compensation.chain import CompensationChain
     from fwbc.estimation.hsr_force import HSRForce
 
-    infer = infer or make_policy(policy, seed, rtc=rtc, api_key=api_key)
+    infer = infer or make_policy(policy, seed, rtc=rtc, api_key=api_key, noise_scale=noise_scale)
     spec = infer.spec
     task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config)
     chain = CompensationChain.shipped() if compensation != "off" else None
