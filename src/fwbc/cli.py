@@ -66,6 +66,7 @@ def _collect(args: argparse.Namespace) -> int:
         image_px=args.image_px,
         variant=args.variant,
         export=not args.no_lerobot,
+        workers=args.workers,
     )
     ok = sum(r["success"] for r in rows)
     print(f"{args.out}: {len(rows)} episodes, {ok} reached all five stages")
@@ -383,6 +384,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--image-px", type=int, default=96)
     c.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood, eval (1:2)")
     c.add_argument("--no-lerobot", action="store_true", help="skip the LeRobotDataset export")
+    c.add_argument("--workers", type=int, default=1, help="episodes in parallel processes (one core each)")
     c.set_defaults(func=_collect)
 
     ro = sub.add_parser("rollout", help="one closed-loop episode of a policy on a task; prints one JSON line")

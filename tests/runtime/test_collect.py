@@ -166,3 +166,29 @@ def test_paper_mix_composition():
     assert plan == plan_episodes(None, "paper", 200, seed=0)  # deterministic, so resume re-derives it
     with pytest.raises(ValueError):
         plan_episodes("dance", None, 3, 0)
+
+
+def test_two_workers_give_the_one_worker_folder_episode_for_episode(tmp_path):
+    """Episodes in two processes and a LeRobot export written as two shards merged by LeRobot's
+    aggregate_datasets: the same manifest, streams, frames and LeRobot frames as one worker."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    kw = dict(task="touch", episodes=3, seed=3, cameras=True, image_px=16, progress=False)
+    one, two = tmp_path / "one", tmp_path / "two"
+    collect(one, **kw)
+    collect(two, workers=2, **kw)
+    rows1, rows2 = read_manifest(one), read_manifest(two)
+    assert [r["episode"] for r in rows2] == [0, 1, 2] and rows1 == rows2
+    for r in rows1:
+        a, b = read_stream(one / r["stream"]), read_stream(two / r["stream"])
+        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f") for k in a)
+    d1, d2 = (
+        LeRobotDataset("fwbc/wlarm_sim", root=one / "lerobot"),
+        LeRobotDataset("fwbc/wlarm_sim", root=two / "lerobot"),
+    )
+    assert len(d1) == len(d2) and d1.meta.total_episodes == d2.meta.total_episodes == 3
+    for j in range(0, len(d1), 7):
+        f1, f2 = d1[j], d2[j]
+        for k, v in f1.items():
+            assert (v == f2[k]) if isinstance(v, str) else np.array_equal(np.asarray(v), np.asarray(f2[k])), k
+    assert not (two / "lerobot_shards.tmp").exists()

@@ -118,6 +118,17 @@ def append_manifest(out_dir: Path, summary: EpisodeSummary) -> None:
         os.fsync(f.fileno())
 
 
+def write_manifest(out_dir: Path, rows: list[dict]) -> None:
+    """Replace the manifest by `rows` atomically (written beside it, then renamed)."""
+    path = out_dir / "manifest.jsonl"
+    tmp = out_dir / "manifest.jsonl.tmp"
+    with open(tmp, "w") as f:
+        f.write("".join(json.dumps(r) + "\n" for r in rows))
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
 # ---- LeRobot export -----------------------------------------------------------------------------
 def load_frames(path: Path) -> dict[str, np.ndarray]:
     try:
@@ -150,18 +161,52 @@ def lerobot_features(image_px: int | None) -> dict:
     return f
 
 
-def export_lerobot(out_dir: Path, rows: list[dict], image_px: int | None, repo_id: str = "fwbc/wlarm_sim") -> Path:
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+REPO_ID = "fwbc/wlarm_sim"
 
-    final = out_dir / "lerobot"
-    tmp = out_dir / "lerobot.tmp"
+
+def export_lerobot(out_dir: Path, rows: list[dict], image_px: int | None, workers: int = 1) -> Path:
+    """OUT/lerobot: the episodes (in episode order) as one LeRobotDataset v3. With workers > 1,
+    contiguous episode ranges are written as shards in parallel and merged by LeRobot's own
+    `aggregate_datasets`; the result reads the same, frame for frame (tests/runtime/test_collect.py)."""
+    rows = sorted(rows, key=lambda r: r["episode"])
+    final, tmp = out_dir / "lerobot", out_dir / "lerobot.tmp"
     if tmp.exists():
         shutil.rmtree(tmp)
+    n = min(workers, len(rows))
+    if n <= 1:
+        _export_shard((out_dir, rows, image_px, tmp))
+    else:
+        from lerobot.datasets.aggregate import aggregate_datasets
+
+        from fwbc.data.pool import map_unordered
+
+        shards_dir = out_dir / "lerobot_shards.tmp"
+        if shards_dir.exists():
+            shutil.rmtree(shards_dir)
+        bounds = np.linspace(0, len(rows), n + 1).round().astype(int)
+        shards = [shards_dir / f"{k:03d}" for k in range(n)]
+        jobs = [(out_dir, rows[a:b], image_px, d) for a, b, d in zip(bounds[:-1], bounds[1:], shards, strict=True)]
+        list(map_unordered(_export_shard, jobs, n))
+        # concatenate_data=False: one parquet file per shard (pandas cannot concatenate the
+        # Array2D columns of the force histories: PandasArrayExtensionDtype has no `v`)
+        aggregate_datasets([REPO_ID] * n, REPO_ID, roots=shards, aggr_root=tmp, concatenate_data=False)
+        shutil.rmtree(shards_dir)
+    if final.exists():
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+    return final
+
+
+def _export_shard(job) -> Path:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    out_dir, rows, image_px, root = job
+    repo_id = REPO_ID
     ds = LeRobotDataset.create(
         repo_id,
         fps=POLICY_HZ,
         features=lerobot_features(image_px),
-        root=tmp,
+        root=root,
         robot_type="fwbc_m20_arm_sim",
         use_videos=False,
     )
@@ -186,10 +231,7 @@ def export_lerobot(out_dir: Path, rows: list[dict], image_px: int | None, repo_i
             ds.add_frame(frame)
         ds.save_episode()
     ds.finalize()
-    if final.exists():
-        shutil.rmtree(final)
-    os.replace(tmp, final)
-    return final
+    return Path(root)
 
 
 def dataset_info(out_dir: str | os.PathLike) -> dict:

@@ -128,25 +128,15 @@ def run_trial(
     }
 
 
-def _init_worker() -> None:
-    import torch
-
-    torch.set_num_threads(1)  # one core per worker: N workers use N cores
+def _trial_job(job: tuple) -> dict:
+    return run_trial(*job)
 
 
 def _trials_local(todo, policies, videos, workers: int, max_seconds) -> Iterable[dict]:
-    if workers <= 1:
-        for v, t, s in todo:
-            yield run_trial(v, t, s, policies, videos.get((v, t, s)), max_seconds)
-        return
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from fwbc.data.pool import map_unordered
 
-    # spawn: MuJoCo's EGL contexts and torch's threads do not survive a fork
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker) as pool:
-        futures = [pool.submit(run_trial, v, t, s, policies, videos.get((v, t, s)), max_seconds) for v, t, s in todo]
-        for f in as_completed(futures):
-            yield f.result()
+    jobs = [(v, t, s, policies, videos.get((v, t, s)), max_seconds) for v, t, s in todo]
+    return map_unordered(_trial_job, jobs, workers)
 
 
 def _trials_ray(todo, policies, videos, address: str, max_seconds) -> Iterable[dict]:

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from fwbc.data.collect import append_manifest, export_lerobot, read_manifest
+from fwbc.data.collect import EpisodeSummary, append_manifest, export_lerobot, read_manifest, write_manifest
+from fwbc.data.pool import map_unordered
 from fwbc.runtime.episode import run_episode
 from fwbc.runtime.tasks import TASKS
 
@@ -63,7 +64,14 @@ def collect(
     variant: str = "",
     export: bool = True,
     progress: bool = True,
+    workers: int = 1,
 ) -> list[dict]:
+    """Run the plan's missing episodes (in `workers` processes when > 1) and export the LeRobot
+    dataset. Every finished episode is in manifest.jsonl at once (a crash loses only the episodes in
+    progress); at the end the manifest is rewritten in episode order, so the folder is the same,
+    file for file, whatever the number of workers."""
+    if workers < 1:
+        raise ValueError(f"--workers must be ≥ 1, got {workers}")
     out = Path(out_dir)
     plan = plan_episodes(task, mix, episodes, seed)
     done = read_manifest(out)
@@ -88,11 +96,25 @@ def collect(
     for stray in list(out.glob("*/*.tmp*")):  # the episode a crash interrupted
         stray.unlink()
     have = {row["episode"] for row in done}
-    todo = [p for p in plan if p[0] not in have]
-    for ep, name, ep_seed in tqdm(todo, desc="collect", unit="episode", disable=not progress):
-        summary = run_episode(name, ep, ep_seed, out, cameras=cameras, image_px=image_px, variant=variant)
+    todo = [(ep, name, ep_seed, out, cameras, image_px, variant) for ep, name, ep_seed in plan if ep not in have]
+    bar = tqdm(
+        total=len(todo), desc=f"collect ({workers} worker{'s' * (workers > 1)})", unit="episode", disable=not progress
+    )
+    ok = 0
+    for summary in map_unordered(_one_episode, todo, workers):
         append_manifest(out, summary)
-    rows = read_manifest(out)
+        ok += int(summary.success)
+        bar.update(1)
+        rate = bar.n / max(bar.format_dict["elapsed"], 1e-9) * 3600
+        bar.set_postfix(success=f"{ok}/{bar.n}", per_h=f"{rate:.0f}")
+    bar.close()
+    rows = sorted(read_manifest(out), key=lambda r: r["episode"])
+    write_manifest(out, rows)
     if export:
-        export_lerobot(out, rows, image_px if cameras else None)
+        export_lerobot(out, rows, image_px if cameras else None, workers=workers)
     return rows
+
+
+def _one_episode(job) -> EpisodeSummary:
+    ep, name, ep_seed, out, cameras, image_px, variant = job
+    return run_episode(name, ep, ep_seed, out, cameras=cameras, image_px=image_px, variant=variant)
