@@ -314,6 +314,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             gradient_checkpointing=args.gradient_checkpointing,
             num_workers=args.workers,
             ema_decay=args.ema_decay,
+            in_memory=args.in_memory,
         )
     )
     print(f"checkpoint: {last}")
@@ -499,6 +500,7 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--estimator", default=None, help="HSR-Force checkpoint for --force estimated (default: shipped)")
     pt.add_argument("--pretrained", default=None, help="π0.5 / pi05_force weights to start from (strict)")
     pt.add_argument("--workers", type=int, default=0, help="data-loader worker processes")
+    pt.add_argument("--in-memory", action="store_true", help="frames served from memory (CPU presets; same items)")
     pt.add_argument("--ema-decay", type=float, default=0.0, help="> 0: ship the weights' moving average (e.g. 0.999)")
     pt.add_argument("--tokenizer", default=None, help="tokenizer name or local folder (pi05 preset: PaliGemma's)")
     pt.add_argument("--gradient-checkpointing", action="store_true", help="recompute activations (pi05 on one GPU)")

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import torch
 
 from fwbc.data.checkpoint import shipped
 from fwbc.data.stream import read_stream
@@ -56,3 +57,20 @@ def test_normalisation_statistics_come_from_training_episodes_only(policy_datase
         np.testing.assert_allclose(stats[key]["mean"], x[np.isin(ep, train)].mean(axis=0), rtol=1e-5, atol=1e-6)
         assert int(np.asarray(stats[key]["count"]).reshape(-1)[0]) == int(np.isin(ep, train).sum())
         assert not np.allclose(stats[key]["mean"], np.asarray(ds.meta.stats[key]["mean"]))  # LeRobot's: all episodes
+
+
+@pytest.mark.parametrize("episodes", [None, [0, 2]])
+def test_in_memory_items_equal_lerobots(policy_dataset, episodes):
+    """Every key the policy reads, for frames at episode starts, ends (padded chunks) and between."""
+    lr = PolicyDataset(policy_dataset, 15, episodes=episodes, progress=False)
+    mem = PolicyDataset(policy_dataset, 15, episodes=episodes, progress=False, in_memory=True)
+    assert len(lr) == len(mem)
+    ends = np.cumsum([len(f["action"]) for f in mem.memory[0]])
+    for i in sorted({0, 1, len(lr) // 2, len(lr) - 1, *(ends - 1), *(ends[:-1]), *(ends - 5)}):
+        a, b = lr[i], mem[i]
+        for k, v in b.items():
+            if k == "task":
+                assert v == a[k]
+            else:
+                assert v.dtype == a[k].dtype and torch.equal(v.reshape(a[k].shape), a[k]), (i, k)
+        assert b["action_is_pad"].any() == a["action_is_pad"].any()

@@ -145,6 +145,7 @@ def test_ema_training_ships_the_average_and_resumes_from_the_raw_weights(policy_
 
     out = tmp_path / "ema"
     args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "4", "--force", "none"]
+    args += ["--in-memory", "--preset", "small"]
     assert main([*args, "--steps", "3", "--ema-decay", "0.9", "--save-every", "3"]) == 0
     raw = load_file(str(out / "last" / "training_state" / "raw_model.safetensors"))
     shipped, _, _ = load_policy(out)
@@ -166,4 +167,4 @@ def test_small_preset_is_larger_than_tiny_and_runs_pi05s_path():
         return sum(p.numel() for p in PI05ForcePytorch(cfg).parameters())
 
     tiny, small = n_params(tiny_config(force_source="none")), n_params(small_config(force_source="none"))
-    assert small > 3 * tiny and small_config().image_resolution == (64, 64)
+    assert small > 3 * tiny and small_config().tiny_depth == 3

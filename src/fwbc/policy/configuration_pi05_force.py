@@ -90,21 +90,22 @@ class PI05ForceConfig(PI05Config):
         return None if self.force_source == "none" else force_keys(self.force_source)
 
 
-# the "small" CPU preset: the tiny backbone code at 4x the width and depth, 64 px images (no resize)
+# the "small" CPU preset: the tiny backbone code at 2x the width, 1.5x the depth, 2x the MLP and
+# 1.5x the vision width (1.6 M parameters, ≈ 2x tiny's step time: benchmarks/policy_presets.py);
+# 64 px and a 4-layer, 512-MLP variant cost 3–6x tiny per step on one core (measured, not kept)
 SMALL_SIZES = dict(
-    image_resolution=(64, 64),
     tiny_width=128,
     tiny_expert_width=128,
-    tiny_depth=4,
-    tiny_mlp_dim=512,
-    tiny_vision_width=64,
-    tiny_vision_depth=2,
-    tiny_vision_heads=4,
+    tiny_depth=3,
+    tiny_mlp_dim=256,
+    tiny_vision_width=48,
+    tiny_vision_depth=1,
+    tiny_vision_heads=2,
 )
 
 
 def small_config(**overrides) -> PI05ForceConfig:
-    """The larger CPU preset (issue 14): π0.5's code path at ≈ 2 M parameters, 64 px frames."""
+    """The larger CPU preset (issue 14): π0.5's code path at 1.6 M parameters, 48 px."""
     return tiny_config(**{**SMALL_SIZES, **overrides})
 
 

@@ -23,7 +23,7 @@ import torch
 from tqdm import tqdm
 
 from fwbc.data.checkpoint import shipped
-from fwbc.data.collect import load_frames, read_manifest
+from fwbc.data.collect import CAMERAS, load_frames, read_manifest
 from fwbc.data.split import SPLITS, heldout_split
 from fwbc.data.stream import read_stream
 from fwbc.interaction.buffer import histories_at
@@ -79,6 +79,20 @@ def estimated_histories(data_dir: str | os.PathLike, estimator: str | os.PathLik
     return out
 
 
+def _load_episodes(root: Path, episodes: list[int] | None, progress: bool):
+    """([frames of each selected episode], first item index of each): LeRobot episode k is the k-th
+    finished episode in episode order (the export's order)."""
+    rows = sorted(read_manifest(root), key=lambda r: r["episode"])
+    chosen = range(len(rows)) if episodes is None else sorted(episodes)
+    eps = []
+    for k in tqdm(chosen, desc="frames into memory", unit="episode", disable=not progress):
+        fr = load_frames(root / rows[k]["frames"])
+        fr["episode"], fr["cameras"] = rows[k]["episode"], [c for c in CAMERAS if c in fr]
+        eps.append(fr)
+    starts = np.cumsum([0] + [len(f["action"]) for f in eps])[:-1]
+    return eps, starts
+
+
 def split_episodes(n_episodes: int, heldout_fraction: float = 0.2) -> tuple[list[int], list[int]]:
     """(train, held-out) LeRobot episode indices: the `policy` split (`fwbc.data.split`), the last
     fraction (at least one) held out."""
@@ -109,7 +123,12 @@ def train_stats(meta, hf_dataset, train_episodes: list[int]) -> dict:
 
 class PolicyDataset(torch.utils.data.Dataset):
     """LeRobot frames with action chunks and both force histories (the estimated one unless
-    `with_estimated=False`, for runs that do not use it)."""
+    `with_estimated=False`, for runs that do not use it).
+
+    `in_memory=True` serves the same items from the episodes' frame files held in memory (uint8
+    images): LeRobot's reader decodes three PNGs and queries the action chunk per item, ≈ 3× the
+    compute of a tiny training step on one core (benchmarks/policy_data_speed.py). The items are equal
+    to LeRobot's in every key the policy reads (tests/policy/test_data.py)."""
 
     def __init__(
         self,
@@ -120,6 +139,7 @@ class PolicyDataset(torch.utils.data.Dataset):
         fps: int = POLICY_HZ,
         progress: bool = True,
         with_estimated: bool = True,
+        in_memory: bool = False,
     ):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -133,6 +153,8 @@ class PolicyDataset(torch.utils.data.Dataset):
             delta_timestamps={"action": [i / fps for i in range(chunk_size)]},
         )
         self.est = estimated_histories(root, estimator, progress=progress) if with_estimated else None
+        self.chunk_size = int(chunk_size)
+        self.memory = _load_episodes(root, episodes, progress) if in_memory else None
 
     @property
     def meta(self):
@@ -141,8 +163,28 @@ class PolicyDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.lerobot)
 
+    def _memory_item(self, i: int) -> dict:
+        eps, starts = self.memory
+        k = int(np.searchsorted(starts, i, side="right") - 1)
+        fr, j = eps[k], i - int(starts[k])
+        n = len(fr["action"])
+        steps = np.arange(j, j + self.chunk_size)
+        item = {
+            "observation.state": torch.from_numpy(fr["state"][j]),
+            "action": torch.from_numpy(fr["action"][np.minimum(steps, n - 1)]),
+            "action_is_pad": torch.from_numpy(steps >= n),
+            "observation.interaction_gt": torch.from_numpy(fr["interaction_gt"][j]),
+            "observation.interaction_gt_mask": torch.from_numpy(fr["interaction_gt_mask"][j]),
+            "fwbc_episode": torch.tensor([fr["episode"]]),
+            "frame_index": torch.tensor(j),
+            "task": str(fr["task_text"]),
+        }
+        for cam in fr["cameras"]:
+            item[f"observation.images.{cam}"] = torch.from_numpy(fr[cam][j]).permute(2, 0, 1).float() / 255.0
+        return item
+
     def __getitem__(self, i: int) -> dict:
-        item = self.lerobot[i]
+        item = self._memory_item(i) if self.memory is not None else self.lerobot[i]
         if self.est is None:
             return item
         ep, j = int(item["fwbc_episode"].reshape(-1)[0]), int(item["frame_index"])

@@ -54,6 +54,7 @@ class TrainArgs:
     pretrained: str | None = None  # a π0.5 / pi05_force checkpoint to start from (strictly loaded)
     tokenizer: str | None = None  # tokenizer name or folder (default: tiny → bundled, pi05 → PaliGemma's)
     gradient_checkpointing: bool = False  # recompute activations in backward (needed for pi05 on one GPU)
+    in_memory: bool = False  # serve frames from memory (PolicyDataset(in_memory=True)): CPU presets
     ema_decay: float = 0.0  # > 0: the checkpoint's weights are an exponential moving average (issue 14)
     progress: bool = True
 
@@ -61,7 +62,7 @@ class TrainArgs:
 def make_config(preset: str, force: str, **overrides) -> PI05ForceConfig:
     if preset == "tiny":
         return tiny_config(force_source=force, **overrides)
-    if preset == "small":
+    if preset == "small":  # the cosine decay spans the run (set by `train` from --steps)
         return small_config(force_source=force, **overrides)
     if preset == "pi05":  # the real size (gemma_2b + gemma_300m), bfloat16 weights, 224 px, chunk 15
         return PI05ForceConfig(force_source=force, dtype="bfloat16", chunk_size=15, n_action_steps=8, **overrides)
@@ -252,6 +253,8 @@ def train(args: TrainArgs) -> Path:
     else:
         extra = {"tokenizer_name": args.tokenizer} if args.tokenizer else {}
         extra["gradient_checkpointing"] = args.gradient_checkpointing
+        if args.preset == "small":
+            extra["scheduler_decay_steps"], extra["scheduler_warmup_steps"] = args.steps, min(200, args.steps // 10)
         cfg = make_config(args.preset, args.force, device=str(accelerator.device), **extra)
         set_features(cfg, probe.meta)
         policy = PI05ForcePolicy(cfg)
@@ -268,6 +271,7 @@ def train(args: TrainArgs) -> Path:
         estimator=args.estimator,
         progress=args.progress,
         with_estimated=cfg.force_source == "estimated",
+        in_memory=args.in_memory,
     )
     stats = train_stats(probe.meta, probe.lerobot.hf_dataset, train_eps)  # never the held-out episodes
     if start_step == 0:
