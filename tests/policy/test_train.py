@@ -168,3 +168,24 @@ def test_small_preset_is_larger_than_tiny_and_runs_pi05s_path():
 
     tiny, small = n_params(tiny_config(force_source="none")), n_params(small_config(force_source="none"))
     assert small > 3 * tiny and small_config().tiny_depth == 3
+
+
+@pytest.mark.parametrize("force", ["estimated", "gt"])
+def test_force_normalisation_fitted_from_memory_equals_lerobots(policy_dataset, force):
+    from fwbc.policy.data import PolicyDataset
+    from fwbc.policy.modeling_pi05_force import PI05ForcePolicy
+    from fwbc.policy.train import _fit_force_normalisation, make_config, set_features
+
+    kw = dict(episodes=[0, 1], progress=False, with_estimated=force == "estimated")
+    from_lerobot, from_memory = (
+        PolicyDataset(policy_dataset, 15, **kw),
+        PolicyDataset(policy_dataset, 15, in_memory=True, **kw),
+    )
+    cfg = make_config("tiny", force)
+    set_features(cfg, from_lerobot.meta)
+    a, b = PI05ForcePolicy(cfg), PI05ForcePolicy(cfg)
+    _fit_force_normalisation(a, from_lerobot, cfg)
+    _fit_force_normalisation(b, from_memory, cfg)
+    ea, eb = a.fusion.encoder, b.fusion.encoder
+    assert not torch.equal(ea.channel_std, torch.ones(2))
+    assert torch.allclose(ea.channel_mean, eb.channel_mean) and torch.allclose(ea.channel_std, eb.channel_std)

@@ -204,6 +204,16 @@ def _fit_force_normalisation(policy, ds: PolicyDataset, cfg: PI05ForceConfig) ->
     if cfg.force_batch_keys is None:
         return
     vk, mk = force_keys(cfg.force_source)
+    if ds.memory is not None:  # the same training episodes, without reading columns through LeRobot (minutes)
+        eps = ds.memory[0]
+        if cfg.force_source == "estimated":
+            vals = torch.cat([torch.from_numpy(ds.est[f["episode"]][0]) for f in eps])
+            mask = torch.cat([torch.from_numpy(ds.est[f["episode"]][1]) for f in eps])
+        else:
+            vals = torch.cat([torch.from_numpy(f["interaction_gt"]) for f in eps]).float()
+            mask = torch.cat([torch.from_numpy(f["interaction_gt_mask"]) for f in eps]).bool()
+        policy.fusion.encoder.fit_normalisation(vals, mask)
+        return
     col = ds.lerobot.hf_dataset  # only the training episodes
     if cfg.force_source == "estimated":
         episodes = {int(e) for e in torch.stack(list(col["fwbc_episode"])).flatten()}
