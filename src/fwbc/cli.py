@@ -67,6 +67,7 @@ def _collect(args: argparse.Namespace) -> int:
         variant=args.variant,
         export=not args.no_lerobot,
         workers=args.workers,
+        task_params=tuple(args.task_param),
     )
     ok = sum(r["success"] for r in rows)
     print(f"{args.out}: {len(rows)} episodes, {ok} reached all five stages")
@@ -98,6 +99,7 @@ def _rollout(args: argparse.Namespace) -> int:
         api_key=_read_api_key(args.api_key_file),
         faults=args.fault,
         noise_scale=args.noise_scale,
+        task_params=tuple(args.task_param),
     )
     keys = (
         "task",
@@ -111,6 +113,7 @@ def _rollout(args: argparse.Namespace) -> int:
         "compensation",
         "policy",
         "faults",
+        "task_values",
     )
     print(json.dumps({k: res[k] for k in keys}))
     return 0
@@ -120,10 +123,35 @@ def _bench_operator(args: argparse.Namespace) -> int:
     from fwbc.eval.operator_bench import parse_seeds, run_bench, table
 
     rows = run_bench(
-        args.variants.split(","), args.tasks.split(","), parse_seeds(args.seeds), args.json, progress=not args.quiet
+        args.variants.split(","),
+        args.tasks.split(","),
+        parse_seeds(args.seeds),
+        args.json,
+        progress=not args.quiet,
+        task_params=tuple(args.task_param),
     )
     print(table(rows))
     return 0
+
+
+def _bench_sweep(args: argparse.Namespace) -> int:
+    from fwbc.eval.operator_bench import parse_seeds, run_sweep
+
+    run_sweep(
+        args.variant, args.task, args.param, args.values.split(","), parse_seeds(args.seeds), args.json, not args.quiet
+    )
+    print(Path(args.json).with_suffix(".md").read_text())
+    return 0
+
+
+def _task_param_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--task-param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE|NAME=xK",
+        help="fix or rescale a task parameter (docs/tasks.md) or a sim randomisation range (sim.FIELD); repeatable",
+    )
 
 
 def _bench_success(args: argparse.Namespace) -> int:
@@ -144,6 +172,7 @@ def _bench_success(args: argparse.Namespace) -> int:
         ray_address=args.ray,
         videos=not args.no_videos,
         max_seconds=args.max_seconds,
+        task_params=tuple(args.task_param),
         progress=not args.quiet,
     )
     print((Path(args.out) / "table.md").read_text())
@@ -386,6 +415,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood, eval (1:2)")
     c.add_argument("--no-lerobot", action="store_true", help="skip the LeRobotDataset export")
     c.add_argument("--workers", type=int, default=1, help="episodes in parallel processes (one core each)")
+    _task_param_arg(c)
     c.set_defaults(func=_collect)
 
     ro = sub.add_parser("rollout", help="one closed-loop episode of a policy on a task; prints one JSON line")
@@ -408,6 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument(
         "--noise-scale", type=float, default=None, help="flow-matching noise scale, 0 = deterministic (default: ckpt)"
     )
+    _task_param_arg(ro)
     ro.add_argument("--quiet", action="store_true", help="no progress bar")
     ro.set_defaults(func=_rollout)
 
@@ -417,8 +448,19 @@ def build_parser() -> argparse.ArgumentParser:
     bo.add_argument("--tasks", default="door,door_no_closer,wipe,wipe_ood")
     bo.add_argument("--seeds", default="20000-20049", help="A-B (inclusive) or a,b,c")
     bo.add_argument("--json", required=True, help="records out (a .jsonl beside it makes the run resumable)")
+    _task_param_arg(bo)
     bo.add_argument("--quiet", action="store_true")
     bo.set_defaults(func=_bench_operator)
+
+    bw = b.add_parser("sweep", help="operator success against one task parameter (robustness sweep)")
+    bw.add_argument("--task", default="door", help="a bench task (door, door_no_closer, wipe, wipe_ood, pick_place)")
+    bw.add_argument("--variant", default="full", help="an operator variant (full, no_force, no_support, bc, hold)")
+    bw.add_argument("--param", required=True, help="a task parameter (docs/tasks.md) or sim.FIELD")
+    bw.add_argument("--values", required=True, help="comma-separated VALUE or xSCALE, e.g. x0.5,x1,x2")
+    bw.add_argument("--seeds", default="30000-30004", help="A-B (inclusive) or a,b,c; the same at every value")
+    bw.add_argument("--json", required=True, help="records out (+ .md table, .png plot, .jsonl to resume)")
+    bw.add_argument("--quiet", action="store_true")
+    bw.set_defaults(func=_bench_sweep)
 
     bs = b.add_parser("success", help="closed-loop stage success of the policy variants (the paper's tables)")
     bs.add_argument("--variants", default="pi05,fi,fwbc,fwbc_gt,pi05_hold")
@@ -435,6 +477,7 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument("--resume", action="store_true", help="continue the trials already in OUT/trials.jsonl")
     bs.add_argument("--no-videos", action="store_true")
     bs.add_argument("--max-seconds", type=float, default=None, help="shorter time limit (smoke runs; policy rows)")
+    _task_param_arg(bs)
     bs.add_argument("--quiet", action="store_true")
     bs.set_defaults(func=_bench_success)
 

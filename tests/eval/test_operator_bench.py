@@ -19,7 +19,7 @@ def test_seed_specs_and_wilson_interval():
 def test_bench_records_resume_and_table(tmp_path, monkeypatch):
     calls = []
 
-    def fake_trial(variant, task, seed):  # the trial itself is tested below on the real sim
+    def fake_trial(variant, task, seed, task_params=()):  # the trial itself is tested below on the real sim
         calls.append((variant, task, seed))
         stage = 5 if variant == "full" else 2
         return {
@@ -51,3 +51,31 @@ def test_without_the_force_intent_the_door_is_not_opened():
     assert full["success"], full
     assert no_force["stage"] <= 3 and not no_force["stages"][3]  # the door is never pushed past 1.1 rad
     assert set(full) >= {"variant", "task", "seed", "stage", "stages", "fell", "metrics"}
+
+
+def test_sweep_runs_each_value_on_the_same_seeds_and_tabulates(tmp_path, monkeypatch):
+    def fake_trial(variant, task, seed, task_params=()):
+        (spec,) = task_params
+        scale = float(spec.split("=x")[1])
+        ok = scale <= 1.0 or seed == 1  # the stiff closer defeats the operator on one seed in two
+        return {
+            "variant": variant,
+            "task": task,
+            "seed": seed,
+            "stage": 5 if ok else 3,
+            "stages": [True] * 3 + [ok] * 2,
+            "success": ok,
+            "fell": False,
+            "task_values": {"closer_k_nm_per_rad": 12.0 * scale},
+            "task_params": list(task_params),
+        }
+
+    monkeypatch.setattr(ob, "run_trial", fake_trial)
+    out = tmp_path / "sweep.json"
+    rows = ob.run_sweep("full", "door", "closer_k_nm_per_rad", ["x0.5", "x1", "x2"], [1, 2], out, progress=False)
+    assert len(rows) == 6 and {r["seed"] for r in rows} == {1, 2}
+    md = out.with_suffix(".md").read_text()
+    assert "| x0.5 (mean 6) | 2 | 100% " in md and "| x2 (mean 24) | 2 | 50% " in md
+    assert out.with_suffix(".png").stat().st_size > 5_000
+    again = ob.run_sweep("full", "door", "closer_k_nm_per_rad", ["x0.5", "x1", "x2"], [1, 2], out, progress=False)
+    assert again == rows  # resumed from the log, nothing re-run with other values mixed in

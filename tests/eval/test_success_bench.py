@@ -12,7 +12,7 @@ from fwbc.eval import success_bench as sb
 def _fake(stage_of):
     calls = []
 
-    def trial(variant, task, seed, policies, video, max_seconds):
+    def trial(variant, task, seed, policies, video, max_seconds, task_params):
         calls.append((variant, task, seed))
         stage = stage_of(variant, task, seed)
         return {

@@ -78,6 +78,8 @@ class EpisodeSummary:
     frames: str
     stage_times_s: list = field(default_factory=list)  # when each completed stage was reached (s)
     variant: str = ""  # the task variant it ran with (replay needs it)
+    task_values: dict = field(default_factory=dict)  # every task parameter as drawn this episode (Task.PARAMS)
+    task_params: list = field(default_factory=list)  # the --task-param overrides it ran with (replay needs them)
 
 
 def body_height_m(leg_q: np.ndarray, fig) -> float:

@@ -57,7 +57,7 @@ def parse_seeds(spec: str) -> list[int]:
     return [int(x) for x in spec.split(",") if x]
 
 
-def run_trial(variant: str, task: str, seed: int) -> dict:
+def run_trial(variant: str, task: str, seed: int, task_params: tuple[str, ...] = ()) -> dict:
     from fwbc.runtime.episode import run_episode
 
     if variant not in VARIANTS:
@@ -66,7 +66,17 @@ def run_trial(variant: str, task: str, seed: int) -> dict:
         raise ValueError(f"unknown bench task {task!r}; choose from {', '.join(BENCH_TASKS)}")
     name, task_variant = BENCH_TASKS[task]
     with tempfile.TemporaryDirectory() as tmp:
-        r = run_episode(name, 0, seed, Path(tmp), cameras=False, variant=task_variant, log=False, **VARIANTS[variant])
+        r = run_episode(
+            name,
+            0,
+            seed,
+            Path(tmp),
+            cameras=False,
+            variant=task_variant,
+            log=False,
+            task_params=tuple(task_params),
+            **VARIANTS[variant],
+        )
     return {
         "variant": variant,
         "task": task,
@@ -78,11 +88,22 @@ def run_trial(variant: str, task: str, seed: int) -> dict:
         "seconds": r.seconds,
         "stage_times_s": r.stage_times_s,
         "metrics": r.metrics,
+        "task_values": r.task_values,
+        "task_params": list(task_params),
     }
 
 
+def _key(r: dict) -> tuple:
+    return (r["variant"], r["task"], r["seed"], tuple(r.get("task_params", ())))
+
+
 def run_bench(
-    variants: list[str], tasks: list[str], seeds: list[int], json_out: str | os.PathLike, progress: bool = True
+    variants: list[str],
+    tasks: list[str],
+    seeds: list[int],
+    json_out: str | os.PathLike,
+    progress: bool = True,
+    task_params: tuple[str, ...] = (),
 ) -> list[dict]:
     """All trials, seed-major (every variant sees the same seeds first), resumable from
     `<json_out>.jsonl`; writes the JSON list of records to `json_out`."""
@@ -92,14 +113,73 @@ def run_bench(
     for t in tasks:
         if t not in BENCH_TASKS:
             raise ValueError(f"unknown bench task {t!r}; choose from {', '.join(BENCH_TASKS)}")
+    tp = tuple(task_params)
     out = Path(json_out)
-    log = TrialLog(out.with_name(out.name + ".jsonl"), key=lambda r: (r["variant"], r["task"], r["seed"]))
-    todo = [(v, t, s) for s in seeds for t in tasks for v in variants if (v, t, s) not in log]
+    log = TrialLog(out.with_name(out.name + ".jsonl"), key=_key)
+    todo = [(v, t, s) for s in seeds for t in tasks for v in variants if (v, t, s, tp) not in log]
     for v, t, s in tqdm(todo, desc="bench operator", unit="trial", disable=not progress):
-        log.append(run_trial(v, t, s))
-    rows = [log.done[(v, t, s)] for s in seeds for t in tasks for v in variants]
+        log.append(run_trial(v, t, s, tp))
+    rows = [log.done[(v, t, s, tp)] for s in seeds for t in tasks for v in variants]
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(rows, indent=1))
+    return rows
+
+
+def run_sweep(
+    variant: str,
+    task: str,
+    param: str,
+    values: list[str],
+    seeds: list[int],
+    json_out: str | os.PathLike,
+    progress: bool = True,
+) -> list[dict]:
+    """The operator variant on `task` at each value of one task parameter (`NAME=VALUE` or
+    `NAME=xK` per value), the same seeds at every value; resumable like `run_bench`. Writes the
+    records, a Markdown table (`<json_out>.md`) and a plot of success against the value (`.png`)."""
+    if not values:
+        raise ValueError("no values to sweep")
+    out = Path(json_out)
+    rows = []
+    for val in tqdm(values, desc=f"sweep {param}", unit="value", disable=not progress):
+        rows += run_bench([variant], [task], seeds, out, progress=False, task_params=(f"{param}={val}",))
+    out.write_text(json.dumps(rows, indent=1))
+    lines = [
+        f"| {param} | n | success (95 % CI) | mean stage | fell |",
+        "|---|---|---|---|---|",
+    ]
+    xs, ys, los, his = [], [], [], []
+    for val in values:
+        rs = [r for r in rows if r["task_params"] == [f"{param}={val}"]]
+        k, n = sum(r["success"] for r in rs), len(rs)
+        lo, hi = wilson(k, n)
+        drawn = [r["task_values"].get(param) for r in rs if r.get("task_values")]
+        label = f"{val} (mean {np.mean(drawn):.3g})" if drawn else val
+        lines.append(
+            f"| {label} | {n} | {k / n:.0%} ({lo:.0%}–{hi:.0%}) | {np.mean([r['stage'] for r in rs]):.2f} | "
+            f"{sum(r['fell'] for r in rs)} |"
+        )
+        xs.append(np.mean(drawn) if drawn else float(val.lstrip("x×")))
+        ys.append(k / n)
+        los.append(lo)
+        his.append(hi)
+    table_md = "\n".join(lines) + "\n"
+    out.with_suffix(".md").write_text(table_md)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.5, 3.2))
+    y = 100 * np.array(ys)
+    ax.errorbar(xs, y, yerr=[y - 100 * np.array(los), 100 * np.array(his) - y], marker="o", capsize=3)
+    ax.set_xlabel(f"{param} (mean over the seeds)")
+    ax.set_ylabel(f"{variant} success on {task} (%)")
+    ax.set_ylim(-5, 105)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out.with_suffix(".png"), dpi=120)
+    plt.close(fig)
     return rows
 
 

@@ -71,6 +71,7 @@ def run_trial(
     policies: dict[str, str] | None = None,
     video: str | None = None,
     max_seconds: float | None = None,
+    task_params: tuple[str, ...] = (),
 ) -> dict:
     """One closed-loop trial → its record (stage reached, per-stage flags, fell, metrics).
     `max_seconds` shortens the task's time limit (smoke runs); None keeps it."""
@@ -88,7 +89,7 @@ def run_trial(
 
         if max_seconds is not None:
             raise ValueError("max_seconds applies to policy variants only (the operator runs to its end)")
-        rec = operator_trial(spec["operator"], "wipe_ood" if stains == "ood" else task, seed)
+        rec = operator_trial(spec["operator"], "wipe_ood" if stains == "ood" else task, seed, task_params)
         rec.update(variant=variant, task=task, policy="scripted operator")
         return rec
     policy = (policies or POLICIES)[spec["force"]]
@@ -109,6 +110,7 @@ def run_trial(
             wbc_config=wbc_config,
             subscribers=subscribers,
             max_seconds=max_seconds,
+            task_params=tuple(task_params),
         )
     stage = int(r["stage"])
     return {
@@ -124,6 +126,7 @@ def run_trial(
         "wall_s": r["wall_s"],
         "stage_times_s": r["stage_times_s"],
         "metrics": r["metrics"],
+        "task_values": r["task_values"],
         "query": r["query"],
     }
 
@@ -132,14 +135,14 @@ def _trial_job(job: tuple) -> dict:
     return run_trial(*job)
 
 
-def _trials_local(todo, policies, videos, workers: int, max_seconds) -> Iterable[dict]:
+def _trials_local(todo, policies, videos, workers: int, max_seconds, task_params) -> Iterable[dict]:
     from fwbc.data.pool import map_unordered
 
-    jobs = [(v, t, s, policies, videos.get((v, t, s)), max_seconds) for v, t, s in todo]
+    jobs = [(v, t, s, policies, videos.get((v, t, s)), max_seconds, task_params) for v, t, s in todo]
     return map_unordered(_trial_job, jobs, workers)
 
 
-def _trials_ray(todo, policies, videos, address: str, max_seconds) -> Iterable[dict]:
+def _trials_ray(todo, policies, videos, address: str, max_seconds, task_params) -> Iterable[dict]:
     try:
         import ray
     except ImportError as e:
@@ -149,7 +152,7 @@ def _trials_ray(todo, policies, videos, address: str, max_seconds) -> Iterable[d
     else:
         ray.init(address=address, ignore_reinit_error=True)
     remote = ray.remote(num_cpus=1)(run_trial)
-    pending = [remote.remote(v, t, s, policies, videos.get((v, t, s)), max_seconds) for v, t, s in todo]
+    pending = [remote.remote(v, t, s, policies, videos.get((v, t, s)), max_seconds, task_params) for v, t, s in todo]
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
         yield ray.get(ready[0])
@@ -166,6 +169,7 @@ def run_bench(
     ray_address: str | None = None,
     videos: bool = True,
     max_seconds: float | None = None,
+    task_params: tuple[str, ...] = (),
     progress: bool = True,
     trial: Callable | None = None,
 ) -> list[dict]:
@@ -184,7 +188,8 @@ def run_bench(
     policies = {**POLICIES, **(policies or {})}
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    settings = {"policies": policies, "max_seconds": max_seconds}
+    task_params = tuple(task_params)
+    settings = {"policies": policies, "max_seconds": max_seconds, "task_params": list(task_params)}
     meta = out / "bench.json"
     if meta.exists() and (old := json.loads(meta.read_text())) != settings:
         raise ValueError(f"{out}: its trials were run with {old}, not {settings}: use another --out")
@@ -197,11 +202,11 @@ def run_bench(
         vid = {(v, t, seeds[0]): str(out / "videos" / f"{v}_{t}_{seeds[0]}.mp4") for v in variants for t in tasks}
         vid = {k: p for k, p in vid.items() if not VARIANTS[k[0]].get("operator")}
     if trial is not None:  # a caller's trial function (tests), run in-process
-        stream = (trial(v, t, s, policies, vid.get((v, t, s)), max_seconds) for v, t, s in todo)
+        stream = (trial(v, t, s, policies, vid.get((v, t, s)), max_seconds, task_params) for v, t, s in todo)
     elif ray_address:
-        stream = _trials_ray(todo, policies, vid, ray_address, max_seconds)
+        stream = _trials_ray(todo, policies, vid, ray_address, max_seconds, task_params)
     else:
-        stream = _trials_local(todo, policies, vid, workers, max_seconds)
+        stream = _trials_local(todo, policies, vid, workers, max_seconds, task_params)
     for rec in tqdm(stream, total=len(todo), desc="bench success", unit="trial", disable=not progress):
         log.append(rec)
     rows = [log.done[(v, t, s)] for s in seeds for t in tasks for v in variants]

@@ -65,6 +65,7 @@ def collect(
     export: bool = True,
     progress: bool = True,
     workers: int = 1,
+    task_params: tuple[str, ...] = (),
 ) -> list[dict]:
     """Run the plan's missing episodes (in `workers` processes when > 1) and export the LeRobot
     dataset. Every finished episode is in manifest.jsonl at once (a crash loses only the episodes in
@@ -85,18 +86,23 @@ def collect(
         "cameras": cameras,
         "image_px": image_px,
         "variant": variant,
+        "task_params": list(task_params),
     }
     meta_path = out / "collect.json"
     if resume and meta_path.exists():
         old = json.loads(meta_path.read_text())
-        if {k: old.get(k) for k in meta} != meta:
+        if {k: old.get(k, [] if k == "task_params" else None) for k in meta} != meta:
             raise ValueError(f"{out}: --resume with different settings than the first run: {old} vs {meta}")
     out.mkdir(parents=True, exist_ok=True)
     meta_path.write_text(json.dumps(meta, indent=2))
     for stray in list(out.glob("*/*.tmp*")):  # the episode a crash interrupted
         stray.unlink()
     have = {row["episode"] for row in done}
-    todo = [(ep, name, ep_seed, out, cameras, image_px, variant) for ep, name, ep_seed in plan if ep not in have]
+    todo = [
+        (ep, name, ep_seed, out, cameras, image_px, variant, tuple(task_params))
+        for ep, name, ep_seed in plan
+        if ep not in have
+    ]
     bar = tqdm(
         total=len(todo), desc=f"collect ({workers} worker{'s' * (workers > 1)})", unit="episode", disable=not progress
     )
@@ -116,5 +122,7 @@ def collect(
 
 
 def _one_episode(job) -> EpisodeSummary:
-    ep, name, ep_seed, out, cameras, image_px, variant = job
-    return run_episode(name, ep, ep_seed, out, cameras=cameras, image_px=image_px, variant=variant)
+    ep, name, ep_seed, out, cameras, image_px, variant, task_params = job
+    return run_episode(
+        name, ep, ep_seed, out, cameras=cameras, image_px=image_px, variant=variant, task_params=task_params
+    )

@@ -18,7 +18,7 @@ from fwbc.runtime.faults import FaultyEstimator, FaultyPolicy, FaultyRobot, plan
 from fwbc.runtime.log import EpisodeLog
 from fwbc.runtime.loop import ControlLoop, LoopResult
 from fwbc.runtime.observation import CAMERAS, Cameras
-from fwbc.runtime.tasks import make_task
+from fwbc.runtime.tasks import make_task, sim_config_with, split_task_params
 from fwbc.sim.config import SimConfig
 from fwbc.sim.robot_sim import SimRobot
 
@@ -34,10 +34,14 @@ def start_task(
     variant: str = "",
     config: SimConfig | None = None,
     wbc_config: WBCConfig | None = None,
+    task_params=(),
 ):
-    """(task, operator class, sim, wbc, first sample): the sim built for the task and reset."""
-    task, op_cls = make_task(task_name, seed, episode, variant)
-    cfg = config or SimConfig()
+    """(task, operator class, sim, wbc, first sample): the sim built for the task and reset.
+    `task_params`: `NAME=VALUE` / `NAME=xK` overrides of the task's parameters (`Task.PARAMS`) or of
+    the sim's randomisation ranges (`sim.FIELD`)."""
+    task_over, sim_over = split_task_params(task_params)
+    task, op_cls = make_task(task_name, seed, episode, variant, task_over)
+    cfg = sim_config_with(sim_over, config)
     sim = SimRobot(cfg, world_xml=task.world_xml(), equality_xml=task.equality_xml())
     wbc = WBC(wbc_config, figures=cfg.figures)
     s = sim.reset(seed=seed, base_xy_yaw=task.base_start())
@@ -62,6 +66,7 @@ def run_episode(
     replay: np.ndarray | None = None,
     replay_ticks: int | None = None,
     log: bool = True,
+    task_params=(),
 ) -> EpisodeSummary:
     """One scripted-operator episode, written as `stream/ep_N.parquet` + `frames/ep_N.npz`.
     With an `estimator` its live estimate is logged too (stream `tau_ext_hat`, frames
@@ -71,7 +76,7 @@ def run_episode(
     `compensation` is the demonstrator's `support` (collection), `off`, or the shipped chain (`on`);
     `wbc_config` e.g. the odometry-hold WBC. `replay` (F, 16): execute these actions instead of the
     operator (the same seed reproduces the recorded episode)."""
-    task, op_cls, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config)
+    task, op_cls, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config, task_params)
     op = op_cls(task, wbc, force=force)  # a recording's scenario sets itself up here (e.g. the payload)
     chain = None
     if compensation in ("on", "gt"):
@@ -132,7 +137,13 @@ def run_episode(
         frames=str(log.frames_path.relative_to(out_dir)) if log else "",
         stage_times_s=[round(t, 3) for t in res.stage_times_s],
         variant=variant,
+        task_values={k: round(v, 6) for k, v in task.values.items()},
+        task_params=[_spec(o) for o in split_task_params(task_params)[0] + split_task_params(task_params)[1]],
     )
+
+
+def _spec(o) -> str:
+    return f"{o.name}=x{o.value:g}" if o.scale else f"{o.name}={o.value:g}"
 
 
 class BaseTrace:
@@ -227,6 +238,7 @@ def rollout(
     api_key: str | None = None,
     faults: str = "",
     noise_scale: float | None = None,
+    task_params=(),
 ) -> dict:
     """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
     estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
@@ -236,7 +248,7 @@ def rollout(
 
     infer = infer or make_policy(policy, seed, rtc=rtc, api_key=api_key, noise_scale=noise_scale)
     spec = infer.spec
-    task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config)
+    task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config, task_params)
     chain = CompensationChain.shipped() if compensation != "off" else None
     est = chain.est if chain is not None else HSRForce.load(shipped("hsr_force"))
     seconds = task.max_seconds if max_seconds is None else max_seconds
@@ -298,6 +310,7 @@ def rollout(
         "events": len(res.events),
         "faults": [vars(f) for f in fault_plan],
         "metrics": _metrics(task),
+        "task_values": {k: round(v, 6) for k, v in task.values.items()},
         "stream": str(log.stream_path),
         "frames": str(log.frames_path),
     }
@@ -332,6 +345,7 @@ def replay_episode(dataset_dir, episode: int, out_dir) -> dict:
         variant=row.get("variant", ""),
         replay=actions,
         replay_ticks=row["n_ticks"],
+        task_params=tuple(row.get("task_params", ())),
     )
     recorded = row.get("stage_times_s", [])
     return {

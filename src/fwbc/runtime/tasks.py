@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from fwbc.sim.tasks.base import Task, TaskParams
+import dataclasses
+
+from fwbc.sim.config import Randomisation, SimConfig
+from fwbc.sim.tasks.base import Override, Task, TaskParams
 from fwbc.sim.tasks.door import Door, DoorNoCloser
 from fwbc.sim.tasks.pick_place import PickPlace
 from fwbc.sim.tasks.recording import Recording
@@ -17,12 +20,47 @@ TASKS = ("door", "door_no_closer", "wipe", "pick_place", "excite", "calib", "tou
 MANIPULATION_TASKS = ("door", "door_no_closer", "wipe", "pick_place")
 
 
-def make_task(name: str, seed: int, episode: int = 0, variant: str = "") -> tuple[Task, type[Operator]]:
-    p = TaskParams(seed=seed, variant=variant)
+SIM_PREFIX = "sim."  # `sim.FIELD`: a per-episode randomisation range of the robot sim (SimConfig.randomisation)
+SIM_SCALE_LIMITS = (0.05, 10.0)
+
+
+def split_task_params(specs) -> tuple[tuple[Override, ...], tuple[Override, ...]]:
+    """`NAME=VALUE` / `NAME=xK` specs → (task overrides, sim overrides); bad syntax is refused here,
+    unknown names when the task (or the sim config) is built."""
+    parsed = tuple(Override.parse(x) if isinstance(x, str) else x for x in specs)
+    return tuple(o for o in parsed if not o.name.startswith(SIM_PREFIX)), tuple(
+        o for o in parsed if o.name.startswith(SIM_PREFIX)
+    )
+
+
+def sim_config_with(overrides: tuple[Override, ...], config: SimConfig | None = None) -> SimConfig:
+    """The sim config with randomisation ranges fixed (`sim.F=v`: both ends v) or scaled (`sim.F=xK`)."""
+    cfg = config or SimConfig()
+    if not overrides:
+        return cfg
+    rnd = cfg.randomisation
+    ranges = [f.name for f in dataclasses.fields(Randomisation) if isinstance(getattr(rnd, f.name), tuple)]
+    new = {}
+    for o in overrides:
+        name = o.name.removeprefix(SIM_PREFIX)
+        if name not in ranges:
+            raise ValueError(f"unknown sim parameter {o.name!r}; valid: {', '.join(SIM_PREFIX + r for r in ranges)}")
+        lo, hi = new.get(name, getattr(rnd, name))
+        lo, hi = (lo * o.value, hi * o.value) if o.scale else (o.value, o.value)
+        if not (SIM_SCALE_LIMITS[0] <= lo <= hi <= SIM_SCALE_LIMITS[1]):
+            raise ValueError(f"{o.name}: range ({lo:g}, {hi:g}) outside the limits {SIM_SCALE_LIMITS} (multipliers)")
+        new[name] = (lo, hi)
+    return dataclasses.replace(cfg, randomisation=dataclasses.replace(rnd, **new))
+
+
+def make_task(
+    name: str, seed: int, episode: int = 0, variant: str = "", overrides: tuple[Override, ...] = ()
+) -> tuple[Task, type[Operator]]:
+    p = TaskParams(seed=seed, variant=variant, overrides=tuple(overrides))
     if name == "pick_place":
         return PickPlace(p), PickPlaceOperator
     if name == "wipe":
-        return Wipe(TaskParams(seed=seed, variant=variant or "id")), WipeOperator
+        return Wipe(dataclasses.replace(p, variant=variant or "id")), WipeOperator
     if name == "door":
         return Door(p), DoorOperator
     if name == "door_no_closer":

@@ -20,9 +20,65 @@ N_STAGES = 5
 
 
 @dataclass(frozen=True)
+class Param:
+    """A task parameter: value = nominal + U(lo, hi) ("add") or nominal × U(lo, hi) ("mul"), drawn
+    per episode from the task's RNG; lo == hi == 0 ("add") or 1 ("mul") is a constant. `limits`
+    bounds what an override may set (physically meaningful values)."""
+
+    nominal: float
+    lo: float
+    hi: float
+    unit: str
+    doc: str
+    limits: tuple[float, float]
+    mode: str = "add"
+
+    @property
+    def randomised(self) -> bool:
+        return self.lo != self.hi
+
+    def range(self) -> tuple[float, float]:
+        if self.mode == "mul":
+            return (self.nominal * self.lo, self.nominal * self.hi)
+        return (self.nominal + self.lo, self.nominal + self.hi)
+
+
+@dataclass(frozen=True)
+class Override:
+    """`NAME=VALUE` fixes a parameter; `NAME=xK` scales its (drawn) value by K."""
+
+    name: str
+    value: float
+    scale: bool = False
+
+    @classmethod
+    def parse(cls, spec: str) -> Override:
+        name, sep, val = spec.partition("=")
+        if not sep or not name.strip() or not val.strip():
+            raise ValueError(f"--task-param {spec!r}: expected NAME=VALUE or NAME=xSCALE")
+        val = val.strip()
+        scale = val[:1] in ("x", "×")
+        try:
+            number = float(val[1:] if scale else val)
+        except ValueError:
+            raise ValueError(f"--task-param {spec!r}: {val!r} is not a number (or xSCALE)") from None
+        if not np.isfinite(number):
+            raise ValueError(f"--task-param {spec!r}: the value must be finite")
+        return cls(name.strip(), number, scale)
+
+
+@dataclass(frozen=True)
 class TaskParams:
     seed: int = 0
     variant: str = ""  # task-specific (e.g. the wipe stain family)
+    overrides: tuple[Override, ...] = ()  # task parameters fixed or rescaled (robustness sweeps)
+
+
+BASE_START_PARAMS = {
+    "base_x_m": Param(0.0, -0.15, 0.15, "m", "start position of the base along the world x axis", (-1.0, 1.0)),
+    "base_y_m": Param(0.0, -0.1, 0.1, "m", "start position of the base along the world y axis", (-1.0, 1.0)),
+    "base_yaw_rad": Param(0.0, -0.1, 0.1, "rad", "start heading of the base", (-0.6, 0.6)),
+}
 
 
 class Task:
@@ -30,10 +86,40 @@ class Task:
     text = ""
     stage_names: tuple[str, ...] = ()
     max_seconds = 40.0
+    # every parameter the task draws or fixes, by name (docs/tasks.md lists them; `--task-param`)
+    PARAMS: dict[str, Param] = BASE_START_PARAMS
 
     def __init__(self, params: TaskParams):
         self.p = params
         self.rng = np.random.default_rng(params.seed + 104_729)
+        self._overrides = {}
+        for o in params.overrides:
+            if o.name not in self.PARAMS:
+                raise ValueError(
+                    f"{self.name}: unknown task parameter {o.name!r}; valid: {', '.join(sorted(self.PARAMS))}"
+                )
+            self._overrides[o.name] = o
+        self.values: dict[str, float] = {}  # every parameter as used this episode
+
+    def draw(self, name: str) -> float:
+        """The parameter's value this episode: drawn from the RNG when randomised (always, so an
+        override does not shift the draws after it), then fixed or rescaled by an override."""
+        p = self.PARAMS[name]
+        if p.randomised:
+            u = float(self.rng.uniform(p.lo, p.hi))
+            v = p.nominal * u if p.mode == "mul" else p.nominal + u
+        else:
+            v = p.nominal
+        o = self._overrides.get(name)
+        if o is not None:
+            v = v * o.value if o.scale else o.value
+            lo, hi = p.limits
+            if not lo <= v <= hi:
+                raise ValueError(
+                    f"{self.name}: {name} = {v:g} {p.unit} is outside its limits [{lo:g}, {hi:g}] {p.unit}"
+                )
+        self.values[name] = v
+        return v
 
     # ---- scene --------------------------------------------------------------------------------
     def world_xml(self) -> str:
@@ -44,8 +130,7 @@ class Task:
 
     def base_start(self) -> tuple[float, float, float]:
         """Randomised start pose of the base (x, y, yaw) in the world."""
-        r = self.rng
-        return float(r.uniform(-0.15, 0.15)), float(r.uniform(-0.1, 0.1)), float(r.uniform(-0.1, 0.1))
+        return self.draw("base_x_m"), self.draw("base_y_m"), self.draw("base_yaw_rad")
 
     def setup(self, sim: SimRobot) -> None:
         """Called after `SimRobot.reset`: bind ids, randomise object poses."""

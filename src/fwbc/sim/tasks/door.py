@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from fwbc.robot.mjcf import WORLD_GEOM
-from fwbc.sim.tasks.base import Task, geoms_of_body, grasped, yaw_of
+from fwbc.sim.tasks.base import BASE_START_PARAMS, Param, Task, geoms_of_body, grasped, yaw_of
 
 
 class Door(Task):
@@ -48,13 +48,34 @@ class Door(Task):
     push_angle_rad = 1.1
     cross_margin_m = 0.45  # base centre beyond the wall's far face
     closer = True
+    PARAMS = {
+        "wall_x_m": Param(1.60, -0.05, 0.05, "m", "the wall's robot-facing plane along world x", (1.3, 2.2)),
+        "closer_k_nm_per_rad": Param(
+            closer_k_nm_per_rad,
+            1 - closer_k_spread,
+            1 + closer_k_spread,
+            "N·m/rad",
+            "door closer stiffness (preload at the stop ≈ 2.6 rad × k)",
+            (0.0, 60.0),
+            "mul",
+        ),
+        "lever_k_nm_per_rad": Param(
+            lever_k_nm_per_rad, 0, 0, "N·m/rad", "handle lever spring (latch release)", (0.2, 20)
+        ),
+        "backcheck_nms": Param(backcheck_nms, 0, 0, "N·m·s/rad", "back-check damping while the door closes", (0, 1000)),
+        "handle_height_m": Param(handle_height_m, 0, 0, "m", "lever pivot height above the floor", (0.5, 0.9)),
+        "leaf_mass_kg": Param(leaf_mass_kg, 0, 0, "kg", "door leaf mass", (1.0, 40.0)),
+        **BASE_START_PARAMS,
+        "base_y_m": Param(0.0, -0.35, -0.15, "m", "start position of the base along world y", (-1.0, 1.0)),
+    }
 
     def __init__(self, params):
         super().__init__(params)
-        r = self.rng
-        self.wall_x = 1.60 + float(r.uniform(-0.05, 0.05))
+        self.wall_x = self.draw("wall_x_m")
         self.hinge_xy = np.array([self.wall_x + self.wall_thickness_m * 0.75, 0.45])
-        self.closer_k = self.closer_k_nm_per_rad * float(r.uniform(1 - self.closer_k_spread, 1 + self.closer_k_spread))
+        self.closer_k = self.draw("closer_k_nm_per_rad")
+        for name in ("lever_k_nm_per_rad", "backcheck_nms", "handle_height_m", "leaf_mass_kg"):
+            setattr(self, name, self.draw(name))
 
     def world_xml(self) -> str:
         wx, t = self.wall_x, self.wall_thickness_m
@@ -85,10 +106,6 @@ class Door(Task):
 
     def equality_xml(self) -> str:
         return '<joint name="latch" joint1="door_hinge" polycoef="0 0 0 0 0"/>'
-
-    def base_start(self):
-        r = self.rng
-        return float(r.uniform(-0.15, 0.15)), float(r.uniform(-0.35, -0.15)), float(r.uniform(-0.1, 0.1))
 
     def setup(self, sim) -> None:
         super().setup(sim)

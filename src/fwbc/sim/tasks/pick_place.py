@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from fwbc.robot.mjcf import WORLD_GEOM
-from fwbc.sim.tasks.base import Task, any_finger_touch, geoms_of_body, grasped, world_to_base
+from fwbc.sim.tasks.base import BASE_START_PARAMS, Param, Task, any_finger_touch, geoms_of_body, grasped, world_to_base
 
 
 class PickPlace(Task):
@@ -26,12 +26,24 @@ class PickPlace(Task):
     upright_cos = float(np.cos(np.radians(15)))
     leave_dist_m = 0.20  # E away from the bottle for Leave
 
+    PARAMS = {
+        "table_x_m": Param(1.30, -0.10, 0.10, "m", "table centre along world x", (0.9, 1.8)),
+        "bottle_dx_m": Param(
+            0.0, -0.02, 0.02, "m", "bottle start x relative to 0.27 m before the table centre", (-0.1, 0.1)
+        ),
+        "bottle_y_m": Param(0.0, -0.20, 0.0, "m", "bottle start along world y", (-0.4, 0.2)),
+        "target_dx_m": Param(0.0, -0.03, 0.03, "m", "place spot x relative to the bottle start", (-0.1, 0.1)),
+        "target_dy_m": Param(0.0, 0.24, 0.32, "m", "place spot y relative to the bottle start", (0.1, 0.45)),
+        "bottle_mass_kg": Param(bottle_mass_kg, 0, 0, "kg", "bottle mass", (0.02, 2.0)),
+        **BASE_START_PARAMS,
+    }
+
     def __init__(self, params):
         super().__init__(params)
-        r = self.rng
-        self.table_x = 1.30 + float(r.uniform(-0.10, 0.10))
-        self.bottle_xy0 = np.array([self.table_x - 0.27 + r.uniform(-0.02, 0.02), r.uniform(-0.20, 0.0)])
-        self.target_xy = self.bottle_xy0 + np.array([r.uniform(-0.03, 0.03), r.uniform(0.24, 0.32)])
+        self.table_x = self.draw("table_x_m")
+        self.bottle_xy0 = np.array([self.table_x - 0.27 + self.draw("bottle_dx_m"), self.draw("bottle_y_m")])
+        self.target_xy = self.bottle_xy0 + np.array([self.draw("target_dx_m"), self.draw("target_dy_m")])
+        self.bottle_mass_kg = self.draw("bottle_mass_kg")
 
     def world_xml(self) -> str:
         h = self.table_top_m

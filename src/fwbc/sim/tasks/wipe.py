@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from fwbc.robot.mjcf import WORLD_GEOM
-from fwbc.sim.tasks.base import Task, any_finger_touch, geoms_of_body, grasped, world_to_base
+from fwbc.sim.tasks.base import BASE_START_PARAMS, Param, Task, any_finger_touch, geoms_of_body, grasped, world_to_base
 
 CELL_M = 0.02
 VIS_CELL_M = 0.04
@@ -49,12 +49,27 @@ class Wipe(Task):
     place_tol_m = 0.06
     leave_dist_m = 0.20
 
+    PARAMS = {
+        "board_x_m": Param(nominal_board_x_m, -0.05, 0.05, "m", "board face (mid height) along world x", (1.0, 1.6)),
+        "board_lean_rad": Param(0.0, -board_lean_rad, board_lean_rad, "rad", "board lean about world y", (-0.3, 0.3)),
+        "eraser_dx_m": Param(0.0, -0.02, 0.02, "m", "eraser start x relative to 0.42 m before the board", (-0.1, 0.1)),
+        "eraser_y_m": Param(0.72, -0.03, 0.03, "m", "eraser start along world y", (0.4, 1.0)),
+        "eraser_mass_kg": Param(eraser_mass_kg, 0, 0, "kg", "eraser mass", (0.02, 1.0)),
+        "min_normal_force_n": Param(
+            min_normal_force_n, 0, 0, "N", "cleaning needs at least this normal force", (0, 50)
+        ),
+        "max_normal_force_n": Param(max_normal_force_n, 0, 0, "N", "above this for 1 s the board is marked", (5, 200)),
+        **BASE_START_PARAMS,
+    }
+
     def __init__(self, params):
         super().__init__(params)
         r = self.rng
-        self.board_x = self.nominal_board_x_m + float(r.uniform(-0.05, 0.05))  # the face at the board's mid height
-        self.lean_rad = float(r.uniform(-self.board_lean_rad, self.board_lean_rad))
-        self.eraser_xy0 = np.array([self.board_x - 0.42 + r.uniform(-0.02, 0.02), 0.72 + r.uniform(-0.03, 0.03)])
+        self.board_x = self.draw("board_x_m")  # the face at the board's mid height
+        self.lean_rad = self.draw("board_lean_rad")
+        self.eraser_xy0 = np.array([self.board_x - 0.42 + self.draw("eraser_dx_m"), self.draw("eraser_y_m")])
+        for name in ("eraser_mass_kg", "min_normal_force_n", "max_normal_force_n"):
+            setattr(self, name, self.draw(name))
         variant = params.variant or "id"
         if variant == "eval":
             variant = "id" if r.uniform() < 1 / 3 else "ood"
