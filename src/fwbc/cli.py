@@ -344,6 +344,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             num_workers=args.workers,
             ema_decay=args.ema_decay,
             in_memory=args.in_memory,
+            state_drop=tuple(n for n in args.state_drop.split(",") if n),
         )
     )
     print(f"checkpoint: {last}")
@@ -543,6 +544,11 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--estimator", default=None, help="HSR-Force checkpoint for --force estimated (default: shipped)")
     pt.add_argument("--pretrained", default=None, help="π0.5 / pi05_force weights to start from (strict)")
     pt.add_argument("--workers", type=int, default=0, help="data-loader worker processes")
+    pt.add_argument(
+        "--state-drop",
+        default="",
+        help="observation.state names hidden from the policy, e.g. base_nom_prev_vx,base_nom_prev_vy,base_nom_prev_wz",
+    )
     pt.add_argument("--in-memory", action="store_true", help="frames served from memory (CPU presets; same items)")
     pt.add_argument("--ema-decay", type=float, default=0.0, help="> 0: ship the weights' moving average (e.g. 0.999)")
     pt.add_argument("--tokenizer", default=None, help="tokenizer name or local folder (pi05 preset: PaliGemma's)")

@@ -189,3 +189,23 @@ def test_force_normalisation_fitted_from_memory_equals_lerobots(policy_dataset, 
     ea, eb = a.fusion.encoder, b.fusion.encoder
     assert not torch.equal(ea.channel_std, torch.ones(2))
     assert torch.allclose(ea.channel_mean, eb.channel_mean) and torch.allclose(ea.channel_std, eb.channel_std)
+
+
+def test_state_drop_hides_the_named_dimensions_from_the_state_tokens(policy_dataset, tmp_path):
+    out = tmp_path / "drop"
+    names = "base_nom_prev_vx,base_nom_prev_vy,base_nom_prev_wz"
+    args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "4", "--force", "none"]
+    assert main([*args, "--steps", "1", "--state-drop", "bogus"]) == 2  # unknown names are refused
+    assert main([*args, "--steps", "1", "--state-drop", names, "--in-memory"]) == 0
+    policy, pre, _ = load_policy(out)
+    assert policy.config.state_drop_dims == [12, 13, 14]
+    from fwbc.policy.data import PolicyDataset
+
+    item = PolicyDataset(policy_dataset, 15, progress=False, with_estimated=False)[5]
+    batch = {k: (v.unsqueeze(0) if isinstance(v, torch.Tensor) else [v]) for k, v in item.items()}
+    moved = {**batch, "observation.state": batch["observation.state"].clone()}
+    moved["observation.state"][0, 12:15] += 0.3  # a different previous command: same tokens
+    a, b = pre(batch), pre(moved)
+    assert torch.equal(a["observation.language.tokens"], b["observation.language.tokens"])
+    moved["observation.state"][0, 0] += 0.3  # an arm joint: different tokens
+    assert not torch.equal(a["observation.language.tokens"], pre(moved)["observation.language.tokens"])

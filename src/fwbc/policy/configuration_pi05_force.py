@@ -64,6 +64,8 @@ class PI05ForceConfig(PI05Config):
     # flow-matching noise scale at inference (1 = π0.5's N(0, I); 0 = deterministic, the flow's
     # image of the origin): an inference setting that ships with the checkpoint (docs/policy.md)
     inference_noise_scale: float = 1.0
+    # observation.state dimensions zeroed after normalisation (set from `state_drop` names at training)
+    state_drop_dims: list[int] = field(default_factory=list)
     # names of the action dimensions grouped for evaluation (set from the dataset by fwbc)
     action_groups: dict[str, list[int]] = field(default_factory=dict)
 

@@ -13,13 +13,14 @@ normalises them; they pass through to the policy, which checks their shape and v
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import torch
 from lerobot.policies.pi05.processor_pi05 import Pi05PrepareStateTokenizerProcessorStep
 from lerobot.processor import (
     AbsoluteActionsProcessorStep,
+    ObservationProcessorStep,
     ProcessorStepRegistry,
     RelativeActionsProcessorStep,
     TokenizerProcessorStep,
@@ -47,6 +48,33 @@ class FwbcTokenizerProcessorStep(TokenizerProcessorStep):
         return {**super().get_config(), "tokenizer_name": self.tokenizer_name}
 
 
+@ProcessorStepRegistry.register("fwbc_state_drop_processor")
+@dataclass
+class StateDropProcessorStep(ObservationProcessorStep):
+    """Zero the listed dimensions of the normalised `observation.state` (their training mean), so
+    they carry no information into π0.5's state tokens. Used for the previous nominal base command:
+    a policy that reads its own last command learns to repeat it (the copycat problem of behaviour
+    cloning) and does not stop where the operator stopped (docs/policy.md)."""
+
+    dims: list[int] = field(default_factory=list)
+
+    def observation(self, observation: dict) -> dict:
+        if not self.dims:
+            return observation
+        state = observation.get("observation.state")
+        if state is None:
+            return observation
+        state = state.clone()
+        state[..., self.dims] = 0.0
+        return {**observation, "observation.state": state}
+
+    def get_config(self) -> dict[str, Any]:
+        return {"dims": list(self.dims)}
+
+    def transform_features(self, features):
+        return features
+
+
 def make_pi05_force_pre_post_processors(
     config: PI05ForceConfig, dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None
 ) -> tuple[Any, Any]:
@@ -67,6 +95,7 @@ def make_pi05_force_pre_post_processors(
         steps.add_batch_dim,
         relative,
         steps.normalize,  # before the state tokeniser, which expects the state in [-1, 1]
+        StateDropProcessorStep(dims=list(config.state_drop_dims)),
         Pi05PrepareStateTokenizerProcessorStep(max_state_dim=config.max_state_dim),
         tokenize,
         steps.to_device,

@@ -54,6 +54,7 @@ class TrainArgs:
     pretrained: str | None = None  # a π0.5 / pi05_force checkpoint to start from (strictly loaded)
     tokenizer: str | None = None  # tokenizer name or folder (default: tiny → bundled, pi05 → PaliGemma's)
     gradient_checkpointing: bool = False  # recompute activations in backward (needed for pi05 on one GPU)
+    state_drop: tuple[str, ...] = ()  # observation.state names hidden from the policy (config.state_drop_dims)
     in_memory: bool = False  # serve frames from memory (PolicyDataset(in_memory=True)): CPU presets
     ema_decay: float = 0.0  # > 0: the checkpoint's weights are an exponential moving average (issue 14)
     progress: bool = True
@@ -77,6 +78,15 @@ def set_features(cfg: PI05ForceConfig, meta) -> None:
     cfg.output_features = {k: f for k, f in feats.items() if f.type is FeatureType.ACTION}
     cfg.input_features = {k: f for k, f in feats.items() if f.type is not FeatureType.ACTION}
     cfg.action_groups = dict(ACTION_GROUPS)
+
+
+def state_dims(meta, names) -> list[int]:
+    """Indices of observation.state names (refused with the valid names if one is unknown)."""
+    all_names = list(meta.features["observation.state"]["names"])
+    unknown = [n for n in names if n not in all_names]
+    if unknown:
+        raise ValueError(f"unknown observation.state names {unknown}; valid: {', '.join(all_names)}")
+    return sorted(all_names.index(n) for n in names)
 
 
 def stats_to_tensors(stats: dict) -> dict[str, torch.Tensor]:
@@ -267,6 +277,7 @@ def train(args: TrainArgs) -> Path:
             extra["scheduler_decay_steps"], extra["scheduler_warmup_steps"] = args.steps, min(200, args.steps // 10)
         cfg = make_config(args.preset, args.force, device=str(accelerator.device), **extra)
         set_features(cfg, probe.meta)
+        cfg.state_drop_dims = state_dims(probe.meta, args.state_drop)
         policy = PI05ForcePolicy(cfg)
         if args.pretrained:
             from safetensors.torch import load_file as load_weights
