@@ -68,6 +68,7 @@ def _collect(args: argparse.Namespace) -> int:
         export=not args.no_lerobot,
         workers=args.workers,
         task_params=tuple(args.task_param),
+        dagger=args.dagger,
     )
     ok = sum(r["success"] for r in rows)
     print(f"{args.out}: {len(rows)} episodes, {ok} reached all five stages")
@@ -416,6 +417,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood, eval (1:2)")
     c.add_argument("--no-lerobot", action="store_true", help="skip the LeRobotDataset export")
     c.add_argument("--workers", type=int, default=1, help="episodes in parallel processes (one core each)")
+    c.add_argument(
+        "--dagger",
+        default=None,
+        help="a policy drives while the operator labels each frame (DAgger data; docs/policy.md)",
+    )
     _task_param_arg(c)
     c.set_defaults(func=_collect)
 

@@ -192,3 +192,21 @@ def test_two_workers_give_the_one_worker_folder_episode_for_episode(tmp_path):
         for k, v in f1.items():
             assert (v == f2[k]) if isinstance(v, str) else np.array_equal(np.asarray(v), np.asarray(f2[k])), k
     assert not (two / "lerobot_shards.tmp").exists()
+
+
+def test_dagger_episode_records_the_operators_labels_while_the_policy_drives(tmp_path):
+    from fwbc.data.collect import load_frames
+    from fwbc.data.stream import read_stream
+
+    kw = dict(cameras=True, image_px=64, max_seconds=2.0)
+    plain = run_episode("door", 0, 11, tmp_path / "op", **kw)
+    dag = run_episode("door", 0, 11, tmp_path / "dagger", dagger="tiny_none", **kw)
+    assert dag.dagger == "tiny_none" and plain.dagger == ""
+    fo, fd = load_frames(tmp_path / "op" / plain.frames), load_frames(tmp_path / "dagger" / dag.frames)
+    np.testing.assert_array_equal(fd["action"][0], fo["action"][0])  # same first state: the same label
+    st = read_stream(tmp_path / "dagger" / dag.stream)
+    assert all(str(x).startswith("dagger chunk") or str(x).startswith("dagger hold") for x in st["action_source"][20:])
+    # the policy drives: the executed base command is not the operator's
+    assert not np.allclose(st["base_cmd_nom"], read_stream(tmp_path / "op" / plain.stream)["base_cmd_nom"])
+    with pytest.raises(ValueError, match="px cameras"):
+        run_episode("door", 0, 11, tmp_path / "bad", dagger="tiny_none", cameras=True, image_px=32, max_seconds=0.5)

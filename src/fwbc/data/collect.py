@@ -80,6 +80,7 @@ class EpisodeSummary:
     variant: str = ""  # the task variant it ran with (replay needs it)
     task_values: dict = field(default_factory=dict)  # every task parameter as drawn this episode (Task.PARAMS)
     task_params: list = field(default_factory=list)  # the --task-param overrides it ran with (replay needs them)
+    dagger: str = ""  # the policy that drove while the operator labelled (DAgger), if any
 
 
 def body_height_m(leg_q: np.ndarray, fig) -> float:

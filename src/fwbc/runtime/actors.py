@@ -339,6 +339,40 @@ class PolicyActor:
         return TickCommand(cmd, cmd.base_vel_cmd.copy(), "policy", np.zeros(3), source)
 
 
+class DAggerActor:
+    """DAgger's data collection: the policy drives, the scripted operator runs alongside on the
+    same states (its state machine advancing on the world it sees) and labels every 15 Hz frame.
+    The executed command is the policy's; the recorded action is the operator's label, so the
+    episode is a demonstration of what the operator would do in the states the policy visits."""
+
+    needs_observation = True
+
+    def __init__(self, policy: PolicyActor, operator: OperatorActor):
+        self.policy, self.operator = policy, operator
+
+    @property
+    def done(self) -> bool:
+        return self.operator.done  # the operator gave up or finished: nothing left to label
+
+    @property
+    def queries(self) -> list[dict]:
+        return self.policy.queries
+
+    @property
+    def exec(self) -> ChunkExecutor:  # the policy's chunks, logged with the episode
+        return self.policy.exec
+
+    def reset(self, hold: np.ndarray) -> None:
+        self.policy.reset(hold)
+
+    def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
+        label = self.operator.tick(k, t_s, s, obs)
+        run = self.policy.tick(k, t_s, s, obs)
+        return TickCommand(
+            run.cmd, run.base_cmd_nom, label.phase, label.force_intent_b, f"dagger {run.action_source}", label.action
+        )
+
+
 class ExternalActor:
     """Actions handed in from outside (the Gymnasium env), executed like the operator's
     (`FrameActions`: one action per 15 Hz frame, reached by the end of the frame)."""

@@ -66,6 +66,7 @@ def collect(
     progress: bool = True,
     workers: int = 1,
     task_params: tuple[str, ...] = (),
+    dagger: str | None = None,
 ) -> list[dict]:
     """Run the plan's missing episodes (in `workers` processes when > 1) and export the LeRobot
     dataset. Every finished episode is in manifest.jsonl at once (a crash loses only the episodes in
@@ -87,11 +88,13 @@ def collect(
         "image_px": image_px,
         "variant": variant,
         "task_params": list(task_params),
+        "dagger": str(dagger or ""),
     }
     meta_path = out / "collect.json"
     if resume and meta_path.exists():
         old = json.loads(meta_path.read_text())
-        if {k: old.get(k, [] if k == "task_params" else None) for k in meta} != meta:
+        defaults = {"task_params": [], "dagger": ""}  # keys older folders do not have
+        if {k: old.get(k, defaults.get(k)) for k in meta} != meta:
             raise ValueError(f"{out}: --resume with different settings than the first run: {old} vs {meta}")
     out.mkdir(parents=True, exist_ok=True)
     meta_path.write_text(json.dumps(meta, indent=2))
@@ -99,7 +102,7 @@ def collect(
         stray.unlink()
     have = {row["episode"] for row in done}
     todo = [
-        (ep, name, ep_seed, out, cameras, image_px, variant, tuple(task_params))
+        (ep, name, ep_seed, out, cameras, image_px, variant, tuple(task_params), dagger)
         for ep, name, ep_seed in plan
         if ep not in have
     ]
@@ -122,7 +125,15 @@ def collect(
 
 
 def _one_episode(job) -> EpisodeSummary:
-    ep, name, ep_seed, out, cameras, image_px, variant, task_params = job
+    ep, name, ep_seed, out, cameras, image_px, variant, task_params, dagger = job
     return run_episode(
-        name, ep, ep_seed, out, cameras=cameras, image_px=image_px, variant=variant, task_params=task_params
+        name,
+        ep,
+        ep_seed,
+        out,
+        cameras=cameras,
+        image_px=image_px,
+        variant=variant,
+        task_params=task_params,
+        dagger=dagger,
     )

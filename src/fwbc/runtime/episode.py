@@ -13,7 +13,15 @@ import numpy as np
 from fwbc.control.wbc import WBC, WBCConfig
 from fwbc.data.checkpoint import shipped
 from fwbc.data.collect import EpisodeSummary
-from fwbc.runtime.actors import LocalPolicy, PolicyActor, ReplayActor, hold_action, operator_actor
+from fwbc.runtime.actors import (
+    DAggerActor,
+    LocalPolicy,
+    OperatorActor,
+    PolicyActor,
+    ReplayActor,
+    hold_action,
+    operator_actor,
+)
 from fwbc.runtime.faults import FaultyEstimator, FaultyPolicy, FaultyRobot, plan_faults
 from fwbc.runtime.log import EpisodeLog
 from fwbc.runtime.loop import ControlLoop, LoopResult
@@ -67,6 +75,8 @@ def run_episode(
     replay_ticks: int | None = None,
     log: bool = True,
     task_params=(),
+    dagger=None,
+    max_seconds: float | None = None,
 ) -> EpisodeSummary:
     """One scripted-operator episode, written as `stream/ep_N.parquet` + `frames/ep_N.npz`.
     With an `estimator` its live estimate is logged too (stream `tau_ext_hat`, frames
@@ -75,7 +85,8 @@ def run_episode(
     The bench variants (docs/tasks.md): `force=False` drops the force intent from the action;
     `compensation` is the demonstrator's `support` (collection), `off`, or the shipped chain (`on`);
     `wbc_config` e.g. the odometry-hold WBC. `replay` (F, 16): execute these actions instead of the
-    operator (the same seed reproduces the recorded episode)."""
+    operator (the same seed reproduces the recorded episode). `dagger`: a policy (checkpoint, shipped
+    name or an `infer` callable with a `spec`) drives while the operator labels (`DAggerActor`)."""
     task, op_cls, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config, task_params)
     op = op_cls(task, wbc, force=force)  # a recording's scenario sets itself up here (e.g. the payload)
     chain = None
@@ -99,6 +110,17 @@ def run_episode(
     cams = Cameras(sim.model, image_px) if cameras else None
     if replay is not None:
         actor = ReplayActor(replay, wbc, replay_ticks)
+    elif dagger is not None:
+        infer = make_policy(dagger, seed) if isinstance(dagger, (str, os.PathLike)) else dagger
+        if not cameras or infer.spec.image_px != image_px:
+            raise ValueError(f"--dagger: the policy reads {infer.spec.image_px} px cameras; collect with --image-px so")
+        if estimator is None and infer.spec.force_source == "estimated":
+            from fwbc.estimation.hsr_force import HSRForce
+
+            estimator = HSRForce.load(shipped("hsr_force"))
+        stroke = sim.cfg.figures.arm.finger_stroke_m
+        actor = DAggerActor(PolicyActor(infer, infer.spec, wbc, stroke), OperatorActor(op, sim, wbc))
+        actor.reset(hold_action(s, wbc, stroke))
     else:
         actor = operator_actor(op, sim, wbc)
     if getattr(op, "rate", "frame") == "tick" and compensation == "support":
@@ -118,7 +140,7 @@ def run_episode(
     )
     loop.reset(s)
     try:
-        res = loop.run(int(task.max_seconds * sim.control_hz))
+        res = loop.run(int((task.max_seconds if max_seconds is None else max_seconds) * sim.control_hz))
     finally:
         if cams is not None:
             cams.close()
@@ -139,6 +161,7 @@ def run_episode(
         variant=variant,
         task_values={k: round(v, 6) for k, v in task.values.items()},
         task_params=[_spec(o) for o in split_task_params(task_params)[0] + split_task_params(task_params)[1]],
+        dagger=str(dagger) if isinstance(dagger, (str, os.PathLike)) else ("policy" if dagger is not None else ""),
     )
 
 
