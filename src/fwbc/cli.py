@@ -346,6 +346,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             ema_decay=args.ema_decay,
             in_memory=args.in_memory,
             state_drop=tuple(n for n in args.state_drop.split(",") if n),
+            extra_data=tuple(args.extra_data),
         )
     )
     print(f"checkpoint: {last}")
@@ -555,6 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="",
         help="observation.state names hidden from the policy, e.g. base_nom_prev_vx,base_nom_prev_vy,base_nom_prev_wz",
     )
+    pt.add_argument("--extra-data", nargs="*", default=[], help="more collect folders (DAgger rounds), same split rule")
     pt.add_argument("--in-memory", action="store_true", help="frames served from memory (CPU presets; same items)")
     pt.add_argument("--ema-decay", type=float, default=0.0, help="> 0: ship the weights' moving average (e.g. 0.999)")
     pt.add_argument("--tokenizer", default=None, help="tokenizer name or local folder (pi05 preset: PaliGemma's)")

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -209,3 +210,23 @@ def test_state_drop_hides_the_named_dimensions_from_the_state_tokens(policy_data
     assert torch.equal(a["observation.language.tokens"], b["observation.language.tokens"])
     moved["observation.state"][0, 0] += 0.3  # an arm joint: different tokens
     assert not torch.equal(a["observation.language.tokens"], pre(moved)["observation.language.tokens"])
+
+
+def test_extra_data_folders_train_together_with_their_own_splits(policy_dataset, tmp_path):
+    import shutil
+
+    from fwbc.policy.data import PolicyDataset, split_episodes, train_stats
+
+    extra = tmp_path / "dagger_round"
+    shutil.copytree(policy_dataset, extra)
+    out = tmp_path / "both"
+    args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "4", "--force", "gt"]
+    assert main([*args, "--steps", "1", "--in-memory", "--extra-data", str(extra)]) == 0
+    state = json.loads((out / "last" / "training_state" / "training_step.json").read_text())
+    assert state["data"] == [str(policy_dataset), str(extra)]
+    p = PolicyDataset(policy_dataset, 1, progress=False, with_estimated=False)
+    train_eps, _ = split_episodes(p.meta.total_episodes)
+    one = train_stats(p.meta, p.lerobot.hf_dataset, train_eps)
+    two = train_stats(p.meta, p.lerobot.hf_dataset, train_eps, [(p.lerobot.hf_dataset, train_eps)])
+    assert int(two["action"]["count"][0]) == 2 * int(one["action"]["count"][0])
+    np.testing.assert_allclose(two["action"]["mean"], one["action"]["mean"], rtol=1e-9)

@@ -104,20 +104,24 @@ def split_episodes(n_episodes: int, heldout_fraction: float = 0.2) -> tuple[list
 NORMALISED_KEYS = ("observation.state", "action")  # images are not normalised (pi0.5: IDENTITY)
 
 
-def train_stats(meta, hf_dataset, train_episodes: list[int]) -> dict:
+def train_stats(meta, hf_dataset, train_episodes: list[int], more: list[tuple] = ()) -> dict:
     """Normalisation statistics of the normalised features over the *training* episodes only
-    (LeRobot's export computes them over every episode, held-out ones included). Other keys keep
-    LeRobot's statistics (they are not used for normalisation)."""
+    (LeRobot's export computes them over every episode, held-out ones included), of this dataset and
+    of any `more` (hf_dataset, training episodes) pairs. Other keys keep LeRobot's statistics of
+    the first dataset (they are not used for normalisation)."""
     from lerobot.datasets.compute_stats import get_feature_stats
 
-    ep = np.asarray(hf_dataset["episode_index"]).reshape(-1)
-    sel = np.isin(ep, np.asarray(train_episodes))
-    if not sel.any():
-        raise PolicyDataError(f"no frames in training episodes {train_episodes[:5]}…")
+    cols: dict[str, list[np.ndarray]] = {k: [] for k in NORMALISED_KEYS}
+    for hf, eps in [(hf_dataset, train_episodes), *more]:
+        ep = np.asarray(hf["episode_index"]).reshape(-1)
+        sel = np.isin(ep, np.asarray(eps))
+        if not sel.any():
+            raise PolicyDataError(f"no frames in training episodes {eps[:5]}…")
+        for key in NORMALISED_KEYS:
+            cols[key].append(np.stack([np.asarray(x, np.float64) for x in hf[key]])[sel])
     stats = {k: dict(v) for k, v in meta.stats.items()}
     for key in NORMALISED_KEYS:
-        col = np.stack([np.asarray(x, np.float64) for x in hf_dataset[key]])[sel]
-        stats[key] = get_feature_stats(col, axis=0, keepdims=False)
+        stats[key] = get_feature_stats(np.concatenate(cols[key]), axis=0, keepdims=False)
     return stats
 
 

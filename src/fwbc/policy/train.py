@@ -54,6 +54,7 @@ class TrainArgs:
     pretrained: str | None = None  # a π0.5 / pi05_force checkpoint to start from (strictly loaded)
     tokenizer: str | None = None  # tokenizer name or folder (default: tiny → bundled, pi05 → PaliGemma's)
     gradient_checkpointing: bool = False  # recompute activations in backward (needed for pi05 on one GPU)
+    extra_data: tuple[str, ...] = ()  # more `fwbc collect` folders (e.g. DAgger rounds), each split the same way
     state_drop: tuple[str, ...] = ()  # observation.state names hidden from the policy (config.state_drop_dims)
     in_memory: bool = False  # serve frames from memory (PolicyDataset(in_memory=True)): CPU presets
     ema_decay: float = 0.0  # > 0: the checkpoint's weights are an exponential moving average (issue 14)
@@ -160,7 +161,7 @@ def save_checkpoint(
         "seed": args.seed,
         "force": args.force,
         "preset": args.preset,
-        "data": str(args.data),
+        "data": [str(d) for d in (args.data, *args.extra_data)],
         "ema_decay": args.ema_decay,
         "ema_updates": ema.updates if ema is not None else 0,
     }
@@ -209,10 +210,17 @@ def load_policy(checkpoint: str | os.PathLike):
     return policy, pre, post
 
 
-def _fit_force_normalisation(policy, ds: PolicyDataset, cfg: PI05ForceConfig) -> None:
-    """The encoder's channel statistics from the training episodes' histories (never held-out ones)."""
+def _fit_force_normalisation(policy, ds, cfg: PI05ForceConfig) -> None:
+    """The encoder's channel statistics from the training episodes' histories (never held-out ones),
+    over one PolicyDataset or a list of them."""
     if cfg.force_batch_keys is None:
         return
+    parts = ds if isinstance(ds, list) else [ds]
+    vals, mask = zip(*(_force_histories(d, cfg) for d in parts), strict=True)
+    policy.fusion.encoder.fit_normalisation(torch.cat(vals), torch.cat(mask))
+
+
+def _force_histories(ds: PolicyDataset, cfg: PI05ForceConfig) -> tuple[torch.Tensor, torch.Tensor]:
     vk, mk = force_keys(cfg.force_source)
     if ds.memory is not None:  # the same training episodes, without reading columns through LeRobot (minutes)
         eps = ds.memory[0]
@@ -222,8 +230,7 @@ def _fit_force_normalisation(policy, ds: PolicyDataset, cfg: PI05ForceConfig) ->
         else:
             vals = torch.cat([torch.from_numpy(f["interaction_gt"]) for f in eps]).float()
             mask = torch.cat([torch.from_numpy(f["interaction_gt_mask"]) for f in eps]).bool()
-        policy.fusion.encoder.fit_normalisation(vals, mask)
-        return
+        return vals, mask
     col = ds.lerobot.hf_dataset  # only the training episodes
     if cfg.force_source == "estimated":
         episodes = {int(e) for e in torch.stack(list(col["fwbc_episode"])).flatten()}
@@ -232,7 +239,7 @@ def _fit_force_normalisation(policy, ds: PolicyDataset, cfg: PI05ForceConfig) ->
     else:
         vals = torch.stack([torch.as_tensor(x) for x in col[vk]]).float().reshape(-1, cfg.force_k, cfg.force_channels)
         mask = torch.stack([torch.as_tensor(x) for x in col[mk]]).bool().reshape(-1, cfg.force_k)
-    policy.fusion.encoder.fit_normalisation(vals, mask)
+    return vals, mask
 
 
 def train(args: TrainArgs) -> Path:
@@ -285,18 +292,31 @@ def train(args: TrainArgs) -> Path:
             load_strict(policy, load_weights(str(Path(args.pretrained) / "model.safetensors")), args.pretrained)
     if args.ema_decay > 0 and ema is None:
         ema = WeightEMA(policy, args.ema_decay)
-    ds = PolicyDataset(
-        args.data,
-        cfg.chunk_size,
-        episodes=train_eps,
-        estimator=args.estimator,
-        progress=args.progress,
-        with_estimated=cfg.force_source == "estimated",
-        in_memory=args.in_memory,
-    )
-    stats = train_stats(probe.meta, probe.lerobot.hf_dataset, train_eps)  # never the held-out episodes
+    parts, more = [], []
+    for folder in (args.data, *args.extra_data):  # each folder keeps its own held-out episodes
+        if folder == args.data:
+            p, eps = probe, train_eps
+        else:
+            p = PolicyDataset(folder, 1, progress=args.progress, with_estimated=False)
+            if p.meta.features != probe.meta.features:
+                raise ValueError(f"{folder}: its features differ from {args.data}'s (another camera size or schema)")
+            eps, _ = split_episodes(p.meta.total_episodes, args.heldout_fraction)
+            more.append((p.lerobot.hf_dataset, eps))
+        parts.append(
+            PolicyDataset(
+                folder,
+                cfg.chunk_size,
+                episodes=eps,
+                estimator=args.estimator,
+                progress=args.progress,
+                with_estimated=cfg.force_source == "estimated",
+                in_memory=args.in_memory,
+            )
+        )
+    ds = parts[0] if len(parts) == 1 else torch.utils.data.ConcatDataset(parts)
+    stats = train_stats(probe.meta, probe.lerobot.hf_dataset, train_eps, more)  # never the held-out episodes
     if start_step == 0:
-        _fit_force_normalisation(policy, ds, cfg)
+        _fit_force_normalisation(policy, parts, cfg)
         if ema is not None:  # the fitted statistics are buffers: the average starts from them
             ema = WeightEMA(policy, args.ema_decay)
     pre, _ = make_pi05_force_pre_post_processors(cfg, stats)
