@@ -194,6 +194,11 @@ def test_two_workers_give_the_one_worker_folder_episode_for_episode(tmp_path):
     assert not (two / "lerobot_shards.tmp").exists()
 
 
+def test_two_workers_without_cameras(tmp_path):
+    rows = collect(tmp_path / "c", task="touch", episodes=2, seed=4, cameras=False, progress=False, workers=2)
+    assert [r["episode"] for r in rows] == [0, 1] and (tmp_path / "c" / "lerobot" / "meta" / "info.json").exists()
+
+
 def test_dagger_episode_records_the_operators_labels_while_the_policy_drives(tmp_path):
     from fwbc.data.collect import load_frames
     from fwbc.data.stream import read_stream

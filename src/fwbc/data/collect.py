@@ -175,7 +175,9 @@ def export_lerobot(out_dir: Path, rows: list[dict], image_px: int | None, worker
     final, tmp = out_dir / "lerobot", out_dir / "lerobot.tmp"
     if tmp.exists():
         shutil.rmtree(tmp)
-    n = min(workers, len(rows))
+    # shards only with images (the slow part): without them LeRobot's aggregate writes the data through
+    # pa.Table.from_pandas, which cannot convert our (13, 2) force-history columns, and the export is cheap
+    n = min(workers, len(rows)) if image_px else 1
     if n <= 1:
         _export_shard((out_dir, rows, image_px, tmp))
     else:
