@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from fwbc.control.wbc import WBCConfig
-from fwbc.eval.trials import TrialLog
+from fwbc.eval.trials import TrialLog, check_names
 from fwbc.sim.tasks.base import N_STAGES
 
 VARIANTS: dict[str, dict] = {
@@ -60,10 +60,8 @@ def parse_seeds(spec: str) -> list[int]:
 def run_trial(variant: str, task: str, seed: int, task_params: tuple[str, ...] = ()) -> dict:
     from fwbc.runtime.episode import run_episode
 
-    if variant not in VARIANTS:
-        raise ValueError(f"unknown variant {variant!r}; choose from {', '.join(VARIANTS)}")
-    if task not in BENCH_TASKS:
-        raise ValueError(f"unknown bench task {task!r}; choose from {', '.join(BENCH_TASKS)}")
+    check_names("variant", [variant], VARIANTS)
+    check_names("bench task", [task], BENCH_TASKS)
     name, task_variant = BENCH_TASKS[task]
     with tempfile.TemporaryDirectory() as tmp:
         r = run_episode(
@@ -107,12 +105,8 @@ def run_bench(
 ) -> list[dict]:
     """All trials, seed-major (every variant sees the same seeds first), resumable from
     `<json_out>.jsonl`; writes the JSON list of records to `json_out`."""
-    for v in variants:
-        if v not in VARIANTS:
-            raise ValueError(f"unknown variant {v!r}; choose from {', '.join(VARIANTS)}")
-    for t in tasks:
-        if t not in BENCH_TASKS:
-            raise ValueError(f"unknown bench task {t!r}; choose from {', '.join(BENCH_TASKS)}")
+    check_names("variant", variants, VARIANTS)
+    check_names("bench task", tasks, BENCH_TASKS)
     tp = tuple(task_params)
     out = Path(json_out)
     log = TrialLog(out.with_name(out.name + ".jsonl"), key=_key)

@@ -28,7 +28,7 @@ import numpy as np
 from tqdm import tqdm
 
 from fwbc.eval.operator_bench import VARIANTS as OPERATOR_VARIANTS
-from fwbc.eval.trials import TrialLog
+from fwbc.eval.trials import TrialLog, check_names
 from fwbc.sim.tasks.base import N_STAGES
 
 # force source → the policy checkpoint (shipped name or folder) used for it
@@ -78,10 +78,8 @@ def run_trial(
     from fwbc.control.wbc import WBCConfig
     from fwbc.runtime.episode import rollout
 
-    if variant not in VARIANTS:
-        raise ValueError(f"unknown variant {variant!r}; choose from {', '.join(VARIANTS)}")
-    if task not in TASKS:
-        raise ValueError(f"unknown task {task!r}; choose from {', '.join(TASKS)}")
+    check_names("variant", [variant], VARIANTS)
+    check_names("task", [task], TASKS)
     spec = VARIANTS[variant]
     stains = stain_family(seed) if task == "wipe" else ""
     if "operator" in spec:
@@ -175,14 +173,10 @@ def run_bench(
 ) -> list[dict]:
     """Every (variant, task, seed) trial not yet in OUT/trials.jsonl, then the tables, the funnel
     plot and the records (OUT/results.json). Videos: the first seed of every variant × task.
-    OUT/bench.json keeps the settings a record depends on (policies, time limit); continuing a run
+    OUT/bench.json keeps the settings a record depends on (policies, time limit, task params); continuing a run
     with other settings is refused, since its old and new trials would not be comparable."""
-    for v in variants:
-        if v not in VARIANTS:
-            raise ValueError(f"unknown variant {v!r}; choose from {', '.join(VARIANTS)}")
-    for t in tasks:
-        if t not in TASKS:
-            raise ValueError(f"unknown task {t!r}; choose from {', '.join(TASKS)}")
+    check_names("variant", variants, VARIANTS)
+    check_names("task", tasks, TASKS)
     if not seeds:
         raise ValueError("no seeds")
     policies = {**POLICIES, **(policies or {})}

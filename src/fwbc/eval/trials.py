@@ -36,3 +36,10 @@ class TrialLog:
             f.flush()
             os.fsync(f.fileno())
         self.done[self.key(row)] = row
+
+
+def check_names(kind: str, given, valid) -> None:
+    """Refuse a name that is not one of `valid` (a benchmark's variants or tasks), listing them."""
+    for name in given:
+        if name not in valid:
+            raise ValueError(f"unknown {kind} {name!r}; choose from {', '.join(valid)}")

@@ -94,7 +94,7 @@ class PI05ForceConfig(PI05Config):
 
 # the "small" CPU preset: the tiny backbone code at 2x the width, 1.5x the depth, 2x the MLP and
 # 1.5x the vision width (1.6 M parameters, ≈ 2x tiny's step time: benchmarks/policy_presets.py);
-# 64 px and a 4-layer, 512-MLP variant cost 3–6x tiny per step on one core (measured, not kept)
+# two 64 px variants cost 3.8x and 6.4x tiny per step on one core (measured, not kept)
 SMALL_SIZES = dict(
     tiny_width=128,
     tiny_expert_width=128,

@@ -160,7 +160,7 @@ def run_episode(
         stage_times_s=[round(t, 3) for t in res.stage_times_s],
         variant=variant,
         task_values={k: round(v, 6) for k, v in task.values.items()},
-        task_params=[_spec(o) for o in split_task_params(task_params)[0] + split_task_params(task_params)[1]],
+        task_params=[_spec(o) for part in split_task_params(task_params) for o in part],
         dagger=str(dagger) if isinstance(dagger, (str, os.PathLike)) else ("policy" if dagger is not None else ""),
     )
 
