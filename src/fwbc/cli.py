@@ -9,11 +9,13 @@ from pathlib import Path
 import numpy as np
 
 from fwbc.data.checkpoint import shipped
+from fwbc.sim.config import PROFILES
 
 
 def _record(args: argparse.Namespace) -> int:
     from fwbc.data.stream import read_stream
     from fwbc.runtime.record import record
+    from fwbc.sim.config import sim_profile
 
     res = record(
         args.scenario,
@@ -25,6 +27,7 @@ def _record(args: argparse.Namespace) -> int:
         cameras=args.cameras,
         image_px=args.image_px,
         compensation=args.compensation,
+        config=sim_profile(args.sim_profile),
     )
     st = read_stream(res.stream_path)
     _summary(st, res.stream_path, res.fell)
@@ -67,7 +70,7 @@ def _collect(args: argparse.Namespace) -> int:
         variant=args.variant,
         export=not args.no_lerobot,
         workers=args.workers,
-        task_params=tuple(args.task_param),
+        task_params=_task_params(args),
         dagger=args.dagger,
     )
     ok = sum(r["success"] for r in rows)
@@ -100,7 +103,7 @@ def _rollout(args: argparse.Namespace) -> int:
         api_key=_read_api_key(args.api_key_file),
         faults=args.fault,
         noise_scale=args.noise_scale,
-        task_params=tuple(args.task_param),
+        task_params=_task_params(args),
     )
     keys = (
         "task",
@@ -129,7 +132,7 @@ def _bench_operator(args: argparse.Namespace) -> int:
         parse_seeds(args.seeds),
         args.json,
         progress=not args.quiet,
-        task_params=tuple(args.task_param),
+        task_params=_task_params(args),
     )
     print(table(rows))
     return 0
@@ -145,6 +148,12 @@ def _bench_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _task_params(args: argparse.Namespace) -> tuple[str, ...]:
+    """--task-param specs, with --sim-profile as `sim.profile=NAME` (so it is recorded with them)."""
+    extra = (f"sim.profile={args.sim_profile}",) if getattr(args, "sim_profile", None) else ()
+    return (*args.task_param, *extra)
+
+
 def _task_param_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--task-param",
@@ -152,6 +161,12 @@ def _task_param_arg(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="NAME=VALUE|NAME=xK",
         help="fix or rescale a task parameter (docs/tasks.md) or a sim randomisation range (sim.FIELD); repeatable",
+    )
+    p.add_argument(
+        "--sim-profile",
+        default=None,
+        choices=list(PROFILES),
+        help="the robot sim's profile (docs/sim.md): default, or hard (a robot as unkind as a real one)",
     )
 
 
@@ -173,7 +188,7 @@ def _bench_success(args: argparse.Namespace) -> int:
         ray_address=args.ray,
         videos=not args.no_videos,
         max_seconds=args.max_seconds,
-        task_params=tuple(args.task_param),
+        task_params=_task_params(args),
         progress=not args.quiet,
     )
     print((Path(args.out) / "table.md").read_text())
@@ -397,6 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
         default="off",
         choices=["off", "on", "gt"],
         help="whole-body compensation chain in the loop (on: HSR-Force estimates; gt: true load)",
+    )
+    r.add_argument(
+        "--sim-profile", default="default", choices=list(PROFILES), help="the robot sim's profile (docs/sim.md)"
     )
     r.set_defaults(func=_record)
 

@@ -90,3 +90,112 @@ def test_wheel_servo_gain_is_drawn_per_episode_within_its_range():
     ideal = SimRobot(SimConfig.ideal())
     ideal.reset(seed=1)
     assert ideal.wheel_kv_nms_per_rad == cfg.gains.wheel_kv_nms_per_rad
+
+
+# ---- the `hard` profile (docs/sim.md, "Profiles") -----------------------------------------------
+def _move(sim, seed=3, ticks=300):
+    s = sim.reset(seed=seed)
+    cmd = sim.hold_command()
+    out = [s]
+    for k in range(ticks):
+        cmd.arm_q_des = sim.arm_q0 + 0.3 * np.sin(2 * np.pi * 0.5 * k / 200)
+        sim.write(cmd)
+        out.append(sim.step())
+    return out
+
+
+def test_profiles_by_name():
+    from fwbc.runtime.tasks import sim_config_with
+    from fwbc.sim.config import sim_profile
+    from fwbc.sim.tasks.base import Override
+
+    assert sim_profile("default") == SimConfig()
+    hard = sim_config_with((Override.parse("sim.profile=hard"),))
+    assert hard.profile == "hard" and hard == SimConfig.hard()
+    scaled = sim_config_with((Override.parse("sim.profile=hard"), Override.parse("sim.damping_scale=x2")))
+    assert scaled.motor == hard.motor and scaled.randomisation.damping_scale == (1.4, 2.6)
+    with pytest.raises(ValueError, match="unknown sim profile 'soft'; choose from default, hard"):
+        sim_profile("soft")
+    with pytest.raises(ValueError, match="contradicts"):
+        sim_config_with((Override.parse("sim.profile=hard"),), SimConfig())
+
+
+def test_hard_velocity_is_the_encoder_difference_and_samples_are_one_or_two_ticks_late():
+    sim = SimRobot(SimConfig.hard())
+    lags = set()
+    for seed in range(6):
+        out = _move(sim, seed, 60)
+        lags.add(sim.latency_ticks)
+        assert 1 <= sim.latency_ticks <= 2
+        # a sample measured at t arrives `latency` ticks later, stamped with its measurement time
+        assert out[-1].t_s == pytest.approx(sim.t_s - sim.latency_ticks / 200)
+        for a, b in zip(out[10:-1], out[11:], strict=True):
+            np.testing.assert_allclose(b.arm_dq, (b.arm_q - a.arm_q) * 200, atol=1e-9)
+            np.testing.assert_allclose(b.leg_dq, (b.leg_q - a.leg_q) * 200, atol=1e-9)
+    assert lags == {1, 2}
+
+
+def test_hard_tau_cmd_is_computed_from_the_held_measured_sample():
+    sim = SimRobot(SimConfig.hard())
+    sim.reset(seed=4)
+    cmd = sim.hold_command()
+    held = None
+    for k in range(80):
+        cmd.arm_q_des = sim.arm_q0 + 0.2 * np.sin(k / 15)
+        sim.write(cmd)
+        if held is not None:
+            expect = sim.arm_kp * (cmd.arm_q_des - held.arm_q) - sim.arm_kd * held.arm_dq
+            np.testing.assert_allclose(sim._tau_cmd[:6], expect, atol=1e-12)
+        held = sim.step()
+    # and the true-state command differs from the logged one by more than the sensor noise
+    d = sim.data
+    true = sim.arm_kp * (cmd.arm_q_des - d.qpos[sim.arm_qadr]) - sim.arm_kd * d.qvel[sim.arm_dadr]
+    assert np.abs(true - sim._tau_cmd[:6]).max() > 0.05
+
+
+def test_hard_plant_differs_from_the_description_by_a_fixed_unit_error():
+    nominal, hard = SimRobot(SimConfig()), SimRobot(SimConfig.hard())
+    for seed in (1, 2):
+        hard.reset(seed=seed)
+        for i in range(1, 7):
+            b = nominal.model.body(f"arm_link{i}").id
+            shift = np.linalg.norm(hard.model.body_ipos[b] - nominal.model.body_ipos[b])
+            reach = max(np.linalg.norm(nominal.model.body_ipos[b]), 0.02)
+            assert 0.1 * reach - 1e-12 <= shift <= 0.3 * reach + 1e-12
+        if seed == 1:
+            first = hard.model.body_ipos.copy()
+    np.testing.assert_array_equal(first, hard.model.body_ipos)  # the same robot unit every episode
+    inertia = hard.model.body_inertia[hard.model.body("arm_link2").id]
+    assert all(inertia[k] <= inertia[(k + 1) % 3] + inertia[(k + 2) % 3] + 1e-15 for k in range(3))
+
+
+def test_hard_friction_breaks_away_grows_with_load_and_falls_while_warming():
+    sim = SimRobot(SimConfig.hard())
+    mc = sim.cfg.motor
+    sim.reset(seed=5)
+    fc = sim._arm_fc_ep.copy()
+    np.testing.assert_allclose(
+        sim.cfg.passive.arm_frictionloss_nm, 2 * np.array(SimConfig().passive.arm_frictionloss_nm)
+    )
+    np.testing.assert_allclose(fc, sim.cfg.passive.arm_frictionloss_nm, rtol=0.31)  # randomised ±30 % per episode
+    sim.write(sim.hold_command())  # at rest: breakaway = ratio × Coulomb (+ the load share)
+    load = np.asarray(mc.arm_load_friction_frac) * np.abs(sim.data.qfrc_actuator[sim.arm_dadr])
+    np.testing.assert_allclose(sim.model.dof_frictionloss[sim.arm_dadr], fc * mc.arm_stribeck_ratio + load, rtol=1e-6)
+    sim.t_s = 600.0  # long warm: the Coulomb part has fallen by this episode's drop
+    sim.data.qvel[sim.arm_dadr] = 1.0  # fast: no Stribeck part
+    sim.write(sim.hold_command())
+    load = np.asarray(mc.arm_load_friction_frac) * np.abs(sim.data.qfrc_actuator[sim.arm_dadr])
+    warm = fc * (1 - sim._fric_drop * (1 - np.exp(-600 / mc.thermal_tau_s)))
+    np.testing.assert_allclose(sim.model.dof_frictionloss[sim.arm_dadr], warm + load, rtol=1e-6)
+    assert 0.2 <= sim._fric_drop <= 0.4
+
+
+def test_hard_measured_torque_still_matches_the_ground_truth_through_the_sensor():
+    """The sensor model's own reference (motor torque + true external torque, no noise) follows the
+    reading to within its noise in free motion — also with drifting offsets and plant errors."""
+    sim = SimRobot(SimConfig.hard())
+    _move(sim, 6, 300)
+    reference = sim.oracle_tau_free_meas(np.zeros(6))
+    latest = sim._delay[-1]  # measured this tick (the robot hands it out `latency` ticks later)
+    noise_sd = 0.02 * np.abs(latest.arm_tau_meas) + 0.02
+    assert np.all(np.abs(latest.arm_tau_meas - reference) < 5 * noise_sd)

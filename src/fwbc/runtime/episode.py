@@ -166,6 +166,8 @@ def run_episode(
 
 
 def _spec(o) -> str:
+    if isinstance(o.value, str):
+        return f"{o.name}={o.value}"
     return f"{o.name}=x{o.value:g}" if o.scale else f"{o.name}={o.value:g}"
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from fwbc.sim.config import Randomisation, SimConfig
+from fwbc.sim.config import Randomisation, SimConfig, sim_profile
 from fwbc.sim.tasks.base import Override, Task, TaskParams
 from fwbc.sim.tasks.door import Door, DoorNoCloser
 from fwbc.sim.tasks.pick_place import PickPlace
@@ -22,6 +22,7 @@ MANIPULATION_TASKS = ("door", "door_no_closer", "wipe", "pick_place")
 
 SIM_PREFIX = "sim."  # `sim.FIELD`: a per-episode randomisation range of the robot sim (SimConfig.randomisation)
 SIM_SCALE_LIMITS = (0.05, 10.0)
+PROFILE_PARAM = "sim.profile"  # `--sim-profile NAME` (fwbc.sim.config.PROFILES) travels as this task parameter
 
 
 def split_task_params(specs) -> tuple[tuple[Override, ...], tuple[Override, ...]]:
@@ -34,8 +35,15 @@ def split_task_params(specs) -> tuple[tuple[Override, ...], tuple[Override, ...]
 
 
 def sim_config_with(overrides: tuple[Override, ...], config: SimConfig | None = None) -> SimConfig:
-    """The sim config with randomisation ranges fixed (`sim.F=v`: both ends v) or scaled (`sim.F=xK`)."""
-    cfg = config or SimConfig()
+    """The sim config of the profile (`sim.profile=NAME`, default `default`) with randomisation ranges
+    fixed (`sim.F=v`: both ends v) or scaled (`sim.F=xK`)."""
+    profiles = [o for o in overrides if o.name == PROFILE_PARAM]
+    if len(profiles) > 1:
+        raise ValueError(f"{PROFILE_PARAM} given {len(profiles)} times")
+    if profiles and config is not None and config.profile != profiles[0].value:
+        raise ValueError(f"{PROFILE_PARAM}={profiles[0].value} contradicts the given config ({config.profile})")
+    cfg = config or sim_profile(str(profiles[0].value) if profiles else "default")
+    overrides = tuple(o for o in overrides if o.name != PROFILE_PARAM)
     if not overrides:
         return cfg
     rnd = cfg.randomisation

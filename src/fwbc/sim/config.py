@@ -32,6 +32,21 @@ class MotorEffects:
     arm_tau_offset_sd_nm: float = 0.08  # per-episode constant offset, s.d.
     leg_tau_offset_sd_nm: float = 0.3
     tau_gain_err_max: float = 0.03  # per-episode uniform in ±this
+    # --- off by default; the `hard` profile turns them on (docs/sim.md, "Profiles") -------------
+    # load-dependent (gear-efficiency) friction: the arm's dry friction grows by this fraction of |τ_motor|
+    arm_load_friction_frac: tuple[float, ...] = (0.0,) * 6
+    # Stribeck: breakaway friction = ratio × Coulomb, decaying to Coulomb with speed (exp(−(q̇/v_s)²))
+    arm_stribeck_ratio: float = 1.0
+    stribeck_velocity_rps: float = 0.02
+    # slow thermal drift over an episode (warm-up, time constant `thermal_tau_s`): the arm's dry
+    # friction falls by a per-episode fraction drawn from this range; the current-sensor offsets move
+    # by N(0, this s.d.) per joint along the same curve
+    friction_warmup_drop: tuple[float, float] = (0.0, 0.0)
+    arm_tau_offset_drift_sd_nm: float = 0.0
+    thermal_tau_s: float = 120.0
+    # the logged command is the controller's: kp(q* − q_meas) − kd q̇_meas + ff from the sample the
+    # controller holds (measured, quantised, delayed), not from the true state
+    tau_cmd_from_measured: bool = False
 
 
 @dataclass(frozen=True)
@@ -44,6 +59,20 @@ class SensorEffects:
     acc_bias_walk_mps2_per_sqrt_s: float = 0.004
     quat_noise_sd_rad: float = 0.002  # orientation-filter noise on the IMU quaternion
     latency_ticks: int = 0  # proprioception delay, in 200 Hz ticks
+    latency_ticks_max: int | None = None  # if set: per-episode uniform in [latency_ticks, this]
+    velocity_from_encoder: bool = False  # joint velocity = difference of encoder readings (no own channel)
+
+
+@dataclass(frozen=True)
+class PlantError:
+    """The arm as built differs from its description (which the estimators and the WBC use): each
+    arm link's centre of mass moves by a fraction of max(its distance from the joint, 2 cm) in a
+    random direction, each principal inertia by ±fraction. Drawn once per robot unit (`unit_seed`),
+    not per episode: one physical robot, whose CAD is off by the same amount every day."""
+
+    arm_com_shift_frac: tuple[float, float] = (0.0, 0.0)
+    arm_inertia_err_frac: tuple[float, float] = (0.0, 0.0)
+    unit_seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -72,6 +101,8 @@ class SimConfig:
     motor: MotorEffects = field(default_factory=MotorEffects)
     sensors: SensorEffects = field(default_factory=SensorEffects)
     randomisation: Randomisation = field(default_factory=Randomisation)
+    plant: PlantError = field(default_factory=PlantError)
+    profile: str = "default"
     control_hz: int = CONTROL_HZ
     physics_dt_s: float = 0.001
 
@@ -112,3 +143,37 @@ class SimConfig:
             ),
             randomisation=Randomisation(enabled=False),
         )
+
+    @classmethod
+    def hard(cls) -> SimConfig:
+        """A robot as unkind as a real one (sources for every magnitude in docs/sim.md, "Profiles")."""
+        base = cls()
+        jp, mc, sc = base.passive, base.motor, base.sensors
+        return cls(
+            profile="hard",
+            passive=dataclasses.replace(jp, arm_frictionloss_nm=tuple(2.0 * f for f in jp.arm_frictionloss_nm)),
+            motor=dataclasses.replace(
+                mc,
+                arm_load_friction_frac=(0.15, 0.15, 0.15, 0.10, 0.10, 0.10),
+                arm_stribeck_ratio=1.5,
+                stribeck_velocity_rps=0.02,
+                friction_warmup_drop=(0.2, 0.4),
+                arm_tau_offset_drift_sd_nm=0.1,
+                thermal_tau_s=120.0,
+                tau_cmd_from_measured=True,
+            ),
+            sensors=dataclasses.replace(
+                sc, latency_ticks=1, latency_ticks_max=2, velocity_from_encoder=True, joint_vel_noise_sd_rps=0.0
+            ),
+            plant=PlantError(arm_com_shift_frac=(0.1, 0.3), arm_inertia_err_frac=(0.1, 0.3), unit_seed=0),
+        )
+
+
+PROFILES = {"default": SimConfig, "hard": SimConfig.hard}
+
+
+def sim_profile(name: str) -> SimConfig:
+    """The named sim profile (`--sim-profile`)."""
+    if name not in PROFILES:
+        raise ValueError(f"unknown sim profile {name!r}; choose from {', '.join(PROFILES)}")
+    return PROFILES[name]()

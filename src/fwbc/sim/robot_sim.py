@@ -51,6 +51,7 @@ class SimRobot:
         self.arm_qadr, self.arm_dadr = jq(ARM_JOINT_NAMES), jd(ARM_JOINT_NAMES)
         self.leg_qadr, self.leg_dadr = jq(LEG_JOINT_NAMES), jd(LEG_JOINT_NAMES)
         self.wheel_dadr = jd(WHEEL_JOINT_NAMES)
+        self.wheel_qadr = jq(WHEEL_JOINT_NAMES)
         self.steer_qadr = jq(STEER_JOINT_NAMES)
         self.act_pd_steer = act([f"pd_{n}" for n in STEER_JOINT_NAMES])
         self.grip_qadr = m.joint("gripper_left").qposadr[0]
@@ -78,6 +79,7 @@ class SimRobot:
         self._kd18 = np.concatenate([self.arm_kd, np.full(12, self.leg_kd)])
         self._q_sensed = np.concatenate([self._q18, self.steer_qadr])
         self._d_sensed = np.concatenate([self._d18, self.wheel_dadr])
+        self._q_for_vel = np.concatenate([self._q18, self.wheel_qadr])  # velocity_from_encoder: same order as _d_sensed
         cpr = self.cfg.sensors.encoder_counts_per_rev
         self._enc_lsb = 2 * np.pi / cpr if cpr > 0 else 0.0
         dt = 1.0 / self.control_hz
@@ -90,7 +92,9 @@ class SimRobot:
         self._arm_body_ids = np.array([m.body(n).id for n in ARM_BODY_NAMES])
         self._base_body = m.body("base").id
         self._floor_geom = m.geom("floor").id if "floor" in [m.geom(i).name for i in range(m.ngeom)] else -1
+        self._apply_plant_error()
         self._nominal = {
+            "body_ipos": m.body_ipos.copy(),
             "dof_damping": m.dof_damping.copy(),
             "dof_frictionloss": m.dof_frictionloss.copy(),
             "dof_armature": m.dof_armature.copy(),
@@ -128,6 +132,22 @@ class SimRobot:
         self.tau_gain = 1.0 + self.rng.uniform(-mc.tau_gain_err_max, mc.tau_gain_err_max, 18)
         self.gyro_bias = np.zeros(3)
         self.acc_bias = np.zeros(3)
+        # the `hard` profile's effects (off by default: no random draws then, so default episodes are unchanged)
+        self._dyn_friction = bool(
+            any(mc.arm_load_friction_frac) or mc.arm_stribeck_ratio != 1.0 or any(mc.friction_warmup_drop)
+        )
+        self._arm_fc_ep = m.dof_frictionloss[self.arm_dadr].copy()  # this episode's Coulomb friction (randomised)
+        self._fric_drop = float(self.rng.uniform(*mc.friction_warmup_drop)) if any(mc.friction_warmup_drop) else 0.0
+        self._offset_drift = (
+            self.rng.normal(0, mc.arm_tau_offset_drift_sd_nm, 6) if mc.arm_tau_offset_drift_sd_nm > 0 else np.zeros(6)
+        )
+        self._tau_offset_now = self.tau_offset.copy()
+        lat = cfg.sensors.latency_ticks
+        if cfg.sensors.latency_ticks_max is not None:
+            lat = int(self.rng.integers(lat, cfg.sensors.latency_ticks_max + 1))
+        self.latency_ticks = lat
+        self._q_enc_prev = None
+        self._held = None  # the sample the controller holds (tau_cmd_from_measured)
 
         mujoco.mj_resetData(m, d)
         x, y, yaw = base_xy_yaw
@@ -140,7 +160,7 @@ class SimRobot:
         d.qpos[self.grip_qadr] = d.qpos[self.grip_r_qadr] = cfg.figures.arm.finger_stroke_m
         self.push_world_n = np.zeros(3)
         self.t_s = 0.0
-        self._delay: deque[ProprioSample] = deque(maxlen=cfg.sensors.latency_ticks + 1)
+        self._delay: deque[ProprioSample] = deque(maxlen=self.latency_ticks + 1)
         self._tau_current_arm = np.zeros(6)
         # the drivers hold the initial pose from the first instant: the first sample's torques are
         # those of that command, not of an uncommanded (ctrl = 0) servo
@@ -168,6 +188,22 @@ class SimRobot:
             wheel_dq_des=np.zeros(4),
             gripper_q_des=self.cfg.figures.arm.finger_stroke_m,
         )
+
+    def _apply_plant_error(self) -> None:
+        """The arm as built (PlantError), once per robot unit; per-episode randomisation comes on top."""
+        pe, m = self.cfg.plant, self.model
+        if not (any(pe.arm_com_shift_frac) or any(pe.arm_inertia_err_frac)):
+            return
+        rng = np.random.default_rng(10_007 + pe.unit_seed)
+        for b in (m.body(f"arm_link{i}").id for i in range(1, 7)):
+            direction = rng.normal(size=3)
+            direction /= np.linalg.norm(direction)
+            reach = max(float(np.linalg.norm(m.body_ipos[b])), 0.02)
+            m.body_ipos[b] += direction * reach * rng.uniform(*pe.arm_com_shift_frac)
+            inertia = m.body_inertia[b] * (1.0 + rng.choice([-1.0, 1.0], 3) * rng.uniform(*pe.arm_inertia_err_frac, 3))
+            for k in range(3):  # keep it a physical inertia (each principal moment ≤ the sum of the others)
+                inertia[k] = min(inertia[k], inertia[(k + 1) % 3] + inertia[(k + 2) % 3])
+            m.body_inertia[b] = inertia
 
     def _randomise(self) -> None:
         rs, m, rng = self.cfg.randomisation, self.model, self.rng
@@ -198,8 +234,11 @@ class SimRobot:
     def write(self, cmd: JointCommand) -> None:
         """Hand the drivers their set-points; motor effects for this tick are evaluated here."""
         d = self.data
-        q = d.qpos[self._q18]
-        dq = d.qvel[self._d18]
+        if self.cfg.motor.tau_cmd_from_measured and self._held is not None:
+            h = self._held  # the controller computes its command from the sample it holds
+            q, dq = np.concatenate([h.arm_q, h.leg_q]), np.concatenate([h.arm_dq, h.leg_dq])
+        else:
+            q, dq = d.qpos[self._q18], d.qvel[self._d18]
         q_des = np.concatenate([cmd.arm_q_des, cmd.leg_q_des])
         ff_cmd = np.concatenate([cmd.arm_tau_ff + self.arm_kd * cmd.arm_dq_des, cmd.leg_tau_ff])
         total = float(
@@ -219,6 +258,23 @@ class SimRobot:
         ctrl[self.act_vel_wheel] = cmd.wheel_dq_des
         ctrl[self._act_ff18] = ff_cmd + dz_corr + self._ripple_now
         ctrl[self.act_gripper] = cmd.gripper_q_des
+        if self._dyn_friction:
+            self._update_arm_friction()
+
+    def _warmup(self) -> float:
+        """0 → 1 along the thermal warm-up curve of this episode."""
+        return 1.0 - math.exp(-self.t_s / self.cfg.motor.thermal_tau_s)
+
+    def _update_arm_friction(self) -> None:
+        """Dry friction of the arm joints for this tick: Coulomb (warming lowers it) × the Stribeck
+        breakaway at low speed + the load-dependent (gear-efficiency) part. MuJoCo's `frictionloss` is a
+        constraint force, so stiction still holds exactly at rest."""
+        mc, d = self.cfg.motor, self.data
+        v = d.qvel[self.arm_dadr]
+        coulomb = self._arm_fc_ep * (1.0 - self._fric_drop * self._warmup())
+        stribeck = 1.0 + (mc.arm_stribeck_ratio - 1.0) * np.exp(-((v / mc.stribeck_velocity_rps) ** 2))
+        load = np.asarray(mc.arm_load_friction_frac) * np.abs(d.qfrc_actuator[self.arm_dadr])
+        self.model.dof_frictionloss[self.arm_dadr] = coulomb * stribeck + load
 
     def step(self) -> ProprioSample:
         d = self.data
@@ -246,7 +302,8 @@ class SimRobot:
     def _observe(self) -> ProprioSample:
         s = self._measure()
         self._delay.append(s)
-        return self._delay[0]
+        self._held = self._delay[0]
+        return self._held
 
     def _measure(self) -> ProprioSample:
         d, sc = self.data, self.cfg.sensors
@@ -255,7 +312,9 @@ class SimRobot:
         tau_motor = d.qfrc_actuator[self._d18]
         tau_current = tau_motor - self._ripple_now  # ripple is cogging: torque without current
         noise_sd = mc.tau_noise_frac * np.abs(tau_current) + mc.tau_noise_floor_nm
-        tau_meas = self.tau_gain * tau_current + self.tau_offset + z[0:18] * noise_sd
+        if mc.arm_tau_offset_drift_sd_nm > 0:
+            self._tau_offset_now[:6] = self.tau_offset[:6] + self._offset_drift * self._warmup()
+        tau_meas = self.tau_gain * tau_current + self._tau_offset_now + z[0:18] * noise_sd
         self._tau_current_arm = tau_current[:6]  # for the sim-only oracle (`oracle_tau_free_meas`)
         self.gyro_bias += self._gyro_walk_sd * z[18:21]
         self.acc_bias += self._acc_walk_sd * z[21:24]
@@ -269,7 +328,15 @@ class SimRobot:
         q_all = d.qpos[self._q_sensed]
         if self._enc_lsb > 0:
             q_all = np.round(q_all / self._enc_lsb) * self._enc_lsb
-        dq_all = d.qvel[self._d_sensed] + sc.joint_vel_noise_sd_rps * z[27:49]
+        if sc.velocity_from_encoder:  # what a driver without a velocity channel reports: Δ(encoder) / Δt
+            q_enc = d.qpos[self._q_for_vel]
+            if self._enc_lsb > 0:
+                q_enc = np.round(q_enc / self._enc_lsb) * self._enc_lsb
+            prev = q_enc if self._q_enc_prev is None else self._q_enc_prev
+            dq_all = (q_enc - prev) * self.control_hz + sc.joint_vel_noise_sd_rps * z[27:49]
+            self._q_enc_prev = q_enc
+        else:
+            dq_all = d.qvel[self._d_sensed] + sc.joint_vel_noise_sd_rps * z[27:49]
         sd = d.sensordata
         return ProprioSample(
             t_s=self.t_s,
@@ -294,7 +361,7 @@ class SimRobot:
         The motor torque plus the external joint torque is what the free dynamics (with friction)
         demand for this motion; passed through the sensor model without its random noise. The
         oracle estimate is this minus `arm_tau_meas`: the physical limit set by sensor noise."""
-        return self.tau_gain[:6] * (self._tau_current_arm + gt_tau_ext_nm) + self.tau_offset[:6]
+        return self.tau_gain[:6] * (self._tau_current_arm + gt_tau_ext_nm) + self._tau_offset_now[:6]
 
     def ground_truth(self) -> GroundTruth:
         """Sim-only: the true external load on the arm and the true base state."""

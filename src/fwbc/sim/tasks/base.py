@@ -43,12 +43,15 @@ class Param:
         return (self.nominal + self.lo, self.nominal + self.hi)
 
 
+TEXT_PARAMS = ("sim.profile",)  # parameters whose value is a name (`--sim-profile` writes sim.profile=NAME)
+
+
 @dataclass(frozen=True)
 class Override:
     """`NAME=VALUE` fixes a parameter; `NAME=xK` scales its (drawn) value by K."""
 
     name: str
-    value: float
+    value: float | str  # a string only for the named choices in TEXT_PARAMS
     scale: bool = False
 
     @classmethod
@@ -57,6 +60,8 @@ class Override:
         if not sep or not name.strip() or not val.strip():
             raise ValueError(f"--task-param {spec!r}: expected NAME=VALUE or NAME=xSCALE")
         val = val.strip()
+        if name.strip() in TEXT_PARAMS:
+            return cls(name.strip(), val)
         scale = val[:1] in ("x", "×")
         try:
             number = float(val[1:] if scale else val)
