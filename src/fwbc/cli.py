@@ -276,15 +276,21 @@ def _estimator_eval(args: argparse.Namespace) -> int:
     from fwbc.eval.plots import plot_door_estimate
 
     res = evaluate(
-        args.data, args.checkpoints, heldout=args.heldout, payload_kg=args.payload_kg, known_load_dir=args.known_load
+        args.data,
+        args.checkpoints,
+        heldout=args.heldout,
+        payload_kg=args.payload_kg,
+        known_load_dir=args.known_load,
+        test_dir=args.test,
+        bootstrap=args.bootstrap,
     )
-    md = markdown_table(res["table"])
+    md = markdown_table(res["table"], res["intervals_95"])
     print(md)
-    print(f"held-out episodes: {res['heldout']}, seeds {res['seeds']}")
+    print(f"{res['split']} episodes: {res['heldout']}, seeds {res['seeds']}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "estimator_table.md").write_text(md + "\n")
-    (out / "estimator_table.tex").write_text(latex_table(res["table"]) + "\n")
+    (out / "estimator_table.tex").write_text(latex_table(res["table"], res["intervals_95"]) + "\n")
     json_path = Path(args.json) if args.json else out / "estimator_table.json"
     json_path.write_text(json.dumps(res, indent=2))
     if res["door_episode"]:
@@ -524,10 +530,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--steps-scale", type=float, default=1.0, help="scale every method's training steps")
     t.add_argument("--extra-train", nargs="*", default=None, help="more `fwbc collect` folders, training split only")
     t.set_defaults(func=_estimator_train)
-    e = est.add_parser("eval", help="the paper's estimator table on the held-out episodes")
-    e.add_argument("--data", required=True)
+    e = est.add_parser("eval", help="the paper's estimator table on the validation or the test episodes")
+    e.add_argument("--data", required=True, help="the training folder: its held-out episodes are the validation split")
     e.add_argument("--checkpoints", required=True)
     e.add_argument("--heldout", type=int, default=25)
+    e.add_argument("--test", default=None, help="a folder of fresh-seed recordings: the table on all of them instead")
+    e.add_argument("--bootstrap", type=int, default=200, help="episode resamples for the 95 %% intervals (0: none)")
     e.add_argument("--payload-kg", type=float, nargs="*", default=None, help="restrict known-load metrics")
     e.add_argument(
         "--known-load", default=None, help="folder of calibration recordings to use for the known-load columns instead"
@@ -539,7 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--stream", required=True)
     r.add_argument("--out", required=True)
     r.add_argument("--checkpoint", default=None, help="default: the shipped HSR-Force")
-    r.add_argument("--estimator", default="hsr_force", choices=["hsr_force", "gmo_si", "next", "oracle"])
+    r.add_argument("--estimator", default="hsr_force", choices=["hsr_force", "gmo_si", "next", "gt_sensor"])
     r.set_defaults(func=_estimator_run)
 
     comp = sub.add_parser("compensation", help="whole-body compensation generator").add_subparsers(

@@ -49,3 +49,22 @@ def test_metric_definitions_on_known_inputs():
     assert res["touch_auc"] == 1.0
     table = markdown_table({"x": summarise_seeds([res, res])})
     assert table.count("|") > 10 and "x" in table
+
+
+def test_bootstrap_intervals_cover_the_mean_and_widen_with_episode_spread():
+    from fwbc.estimation.metrics import bootstrap_intervals
+
+    rng = np.random.default_rng(0)
+
+    def episodes(spread):  # 40 excitation episodes, each with its own mean zero-load force
+        return [{"kind": "excite", "free_force": np.full(50, 1.0 + spread * rng.standard_normal())} for _ in range(40)]
+
+    tight, wide = episodes(0.01), episodes(0.5)
+    ci_t = bootstrap_intervals([tight], ["excite"] * 40, has_tau=False, resamples=300)["force_mae_zero_load_n"]
+    ci_w = bootstrap_intervals([wide], ["excite"] * 40, has_tau=False, resamples=300)["force_mae_zero_load_n"]
+    for ci, eps in ((ci_t, tight), (ci_w, wide)):
+        mean = np.mean([e["free_force"].mean() for e in eps])
+        assert ci[0] < mean < ci[1]
+    # the half-width of a mean over 40 episodes: ≈ 1.96 σ/√40
+    assert (ci_w[1] - ci_w[0]) / 2 == pytest.approx(1.96 * 0.5 / np.sqrt(40), rel=0.35)
+    assert (ci_t[1] - ci_t[0]) < 0.05 * (ci_w[1] - ci_w[0])

@@ -8,6 +8,7 @@ import pytest
 
 from fwbc.cli import main
 from fwbc.estimation.pipeline import evaluate, find_episodes, gate_paths, split, train_all, training_split
+from fwbc.estimation.replay import GT_SENSOR_LABEL
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +47,15 @@ def test_extra_training_folders_join_the_training_split_only(est_data, tmp_path)
 def test_train_all_and_evaluate_produce_the_table(est_data, tmp_path):
     ck = train_all(est_data, tmp_path / "ck", seeds=(0, 1), steps_scale=0.02, progress=False)
     assert sorted(p.name for p in (ck / "hsr_force").iterdir()) == ["seed0", "seed1"]
-    res = evaluate(est_data, ck, progress=False)
+    res = evaluate(est_data, ck, progress=False, bootstrap=30)
     rows = res["table"]
+    assert res["split"] == "validation"
+    # every method has a 95 % interval over episodes; with one held-out episode per kind every
+    # resample is the same set, so each interval collapses onto the table's (seed-mean) value
+    assert set(res["intervals_95"]) == set(rows)
+    for name, ci in res["intervals_95"].items():
+        key = "tau_mae_all_free_nm" if name != "DF-MLP" else "force_mae_zero_load_n"
+        assert ci[key][0] == pytest.approx(rows[name][key][0]) == ci[key][1]
     assert {
         "GMO-SI",
         "NEXT",
@@ -55,10 +63,10 @@ def test_train_all_and_evaluate_produce_the_table(est_data, tmp_path):
         "HSR-Force (state only)",
         "HSR-Force (history only)",
         "HSR-Force (dual + gate)",
-        "Oracle (sim)",
+        GT_SENSOR_LABEL,
     } <= set(rows)
     assert res["heldout"] == {"excite": 1, "calib": 1, "touch": 1, "door": 1} and res["seeds"] == [0, 1]
-    oracle = rows["Oracle (sim)"]
+    oracle = rows[GT_SENSOR_LABEL]
     json.dumps(res)  # serialisable as the CLI writes it
     hsr = rows["HSR-Force (dual + gate)"]
     for key in ("force_mae_zero_load_n", "tau_mae_all_free_nm", "touch_auc", "known_load_episode_mae_static_n"):
@@ -67,8 +75,11 @@ def test_train_all_and_evaluate_produce_the_table(est_data, tmp_path):
     assert np.isfinite(mean) and mean < 0.2 and sd is None
     assert hsr["tau_mae_all_free_nm"][1] is not None  # two seeds → an s.d.
     # the known-load columns on other recordings (here every calibration episode, both of them)
-    other = evaluate(est_data, ck, known_load_dir=est_data / "calib", progress=False)
+    other = evaluate(est_data, ck, known_load_dir=est_data / "calib", progress=False, bootstrap=0)
     assert other["heldout"] == {**res["heldout"], "calib": 2}
-    assert other["table"]["Oracle (sim)"]["touch_auc"] == oracle["touch_auc"]
+    assert other["table"][GT_SENSOR_LABEL]["touch_auc"] == oracle["touch_auc"]
     with pytest.raises(ValueError, match="no calibration recordings"):
         evaluate(est_data, ck, known_load_dir=est_data / "touch", progress=False)
+    # a test folder (fresh seeds): all of its episodes are evaluated, none of the validation split
+    test = evaluate(est_data, ck, test_dir=est_data / "touch", progress=False, bootstrap=0)
+    assert test["split"] == "test" and test["heldout"] == {"excite": 0, "calib": 0, "touch": 2, "door": 0}

@@ -138,6 +138,30 @@ def aggregate(per_episode: list[dict], has_tau: bool = True) -> dict:
     return res
 
 
+def bootstrap_intervals(
+    per_seed: list[list[dict]], kinds: list[str], has_tau: bool, resamples: int = 200, seed: int = 0
+) -> dict[str, tuple[float, float]]:
+    """95 % percentile intervals over episodes of the seed-mean of every metric: the episodes are
+    resampled with replacement within each recording kind (the same draw for every seed and, through
+    `seed`, for every method: paired), each resample aggregated as the table is."""
+    rng = np.random.default_rng(seed)
+    by_kind = {k: np.flatnonzero(np.asarray(kinds) == k) for k in dict.fromkeys(kinds)}
+    draws: dict[str, list[float]] = {}
+    for _ in range(resamples):
+        idx = np.concatenate([rng.choice(ix, len(ix)) for ix in by_kind.values()])
+        seed_rows = [aggregate([eps[i] for i in idx], has_tau) for eps in per_seed]
+        for key in seed_rows[0]:
+            vals = [r[key] for r in seed_rows]
+            if all(isinstance(v, float) for v in vals):
+                draws.setdefault(key, []).append(float(np.nanmean(vals)) if np.isfinite(vals).any() else np.nan)
+    out = {}
+    for key, v in draws.items():
+        a = np.asarray(v, float)
+        a = a[np.isfinite(a)]
+        out[key] = (float(np.percentile(a, 2.5)), float(np.percentile(a, 97.5))) if len(a) else (np.nan, np.nan)
+    return out
+
+
 COLUMNS = [
     ("force_mae_zero_load_n", "Force MAE (N) ↓", "min"),
     ("tau_mae_all_free_nm", "τ MAE all-free ↓", "min"),
@@ -169,22 +193,33 @@ def summarise_seeds(results: list[dict]) -> dict:
     return out
 
 
-def markdown_table(rows: dict[str, dict]) -> str:
-    """rows: name → summarise_seeds(...) output."""
+def markdown_table(rows: dict[str, dict], intervals: dict[str, dict] | None = None) -> str:
+    """rows: name → summarise_seeds(...) output: mean (s.d. over seeds); with `intervals` (name →
+    bootstrap_intervals(...)) each cell also shows the 95 % interval over episodes, [lo, hi]."""
     head = "| Method | " + " | ".join(c[1] for c in COLUMNS) + " |"
     sep = "|---" * (len(COLUMNS) + 1) + "|"
     lines = [head, sep]
     for name, r in rows.items():
+        ci = (intervals or {}).get(name, {})
         cells = []
         for key, _, _ in COLUMNS:
             keys = key if isinstance(key, tuple) else (key,)
-            cells.append("/".join(_fmt(*r[k]) if r.get(k) and r[k][0] is not None else "–" for k in keys))
+            parts = []
+            for k in keys:
+                if not (r.get(k) and r[k][0] is not None):
+                    parts.append("–")
+                    continue
+                text = _fmt(*r[k])
+                if k in ci and np.isfinite(ci[k]).all() and text != "–":
+                    text += f" [{ci[k][0]:.2f}, {ci[k][1]:.2f}]"
+                parts.append(text)
+            cells.append("/".join(parts))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def latex_table(rows: dict[str, dict]) -> str:
-    md = markdown_table(rows).splitlines()
+def latex_table(rows: dict[str, dict], intervals: dict[str, dict] | None = None) -> str:
+    md = markdown_table(rows, intervals).splitlines()
     body = [" & ".join(c.strip() for c in line.strip("|").split("|")) + r" \\" for line in md[2:]]
     head = " & ".join(c.strip() for c in md[0].strip("|").split("|")) + r" \\"
     cols = "l" + "c" * len(COLUMNS)

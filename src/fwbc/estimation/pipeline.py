@@ -2,7 +2,9 @@
 
 A data folder holds `fwbc collect` outputs, one per recording kind (any folder names): each
 episode's kind comes from its task — excite, calib, touch, door (door and door_no_closer). The last
-`heldout` episodes of each kind (by episode index) are held out; the rest train.
+`heldout` episodes of each kind (by episode index) are held out; the rest train. Protocol
+(docs/estimation.md): those held-out episodes are the *validation* split, for design decisions; the
+final table of a profile comes once from a separate `test_dir` of fresh seeds (`evaluate(test_dir=…)`).
 """
 
 from __future__ import annotations
@@ -21,8 +23,8 @@ from fwbc.estimation.features import free_motion_mask
 from fwbc.estimation.gmo_si import GMOSI, identify
 from fwbc.estimation.hsr_force import HSRForce, HSRForceConfig, train_hsr_force
 from fwbc.estimation.learned_baselines import DFMLP, DFMLPConfig, Next, NextConfig, train_dfmlp, train_next
-from fwbc.estimation.metrics import ForceAdapter, aggregate, episode_metrics, summarise_seeds
-from fwbc.estimation.replay import oracle_run
+from fwbc.estimation.metrics import ForceAdapter, aggregate, bootstrap_intervals, episode_metrics, summarise_seeds
+from fwbc.estimation.replay import GT_SENSOR_LABEL, gt_sensor_run
 
 KIND_OF_TASK = {"excite": "excite", "calib": "calib", "touch": "touch", "door": "door", "door_no_closer": "door"}
 
@@ -111,12 +113,18 @@ def evaluate(
     payload_kg: list[float] | None = None,
     known_load_dir: str | Path | None = None,
     progress: bool = True,
+    test_dir: str | Path | None = None,
+    bootstrap: int = 200,
 ) -> dict:
-    """The table on the held-out episodes of `data_dir`. `known_load_dir`: every calibration recording
-    there (e.g. payload masses no estimator was trained with) replaces the held-out calibration
-    episodes in the known-load columns."""
-    found = find_episodes(data_dir)
-    _, test = split(found, heldout)
+    """The table on the held-out (validation) episodes of `data_dir`, or on every episode of
+    `test_dir` (fresh seeds). `known_load_dir`: every calibration recording there (e.g. payload
+    masses no estimator was trained with) replaces the evaluated calibration episodes in the
+    known-load columns. `bootstrap`: resamples of the episodes (within each kind) for the 95 %
+    intervals of every column (0: none)."""
+    if test_dir is not None:
+        test = find_episodes(test_dir)
+    else:
+        _, test = split(find_episodes(data_dir), heldout)
     if known_load_dir is not None:
         test["calib"] = find_episodes(known_load_dir)["calib"]
         if not test["calib"]:
@@ -159,8 +167,8 @@ def evaluate(
             tau = gmo.run(st)["tau_ext_hat"]
             add("GMO-SI", 0, kind, st, tau, adapter.force_n(q, tau))
         if "oracle_tau_free_meas" in st:
-            tau = oracle_run(st)["tau_ext_hat"]
-            add("Oracle (sim)", 0, kind, st, tau, adapter.force_n(q, tau))
+            tau = gt_sensor_run(st)["tau_ext_hat"]
+            add(GT_SENSOR_LABEL, 0, kind, st, tau, adapter.force_n(q, tau))
     order = [
         "GMO-SI",
         "NEXT",
@@ -168,15 +176,21 @@ def evaluate(
         "HSR-Force (state only)",
         "HSR-Force (history only)",
         "HSR-Force (dual + gate)",
-        "Oracle (sim)",
+        GT_SENSOR_LABEL,
     ]
-    table = {}
+    table, intervals = {}, {}
+    kinds = [k for k, _ in episodes]
     for m in order:
         if m in per:
             results = [aggregate(v, has_tau=(m != "DF-MLP")) for v in per[m].values()]
             table[m] = summarise_seeds(results)
+            if bootstrap:
+                intervals[m] = bootstrap_intervals(list(per[m].values()), kinds, m != "DF-MLP", bootstrap)
     return {
         "table": table,
+        "intervals_95": intervals,
+        "bootstrap_resamples": bootstrap,
+        "split": "test" if test_dir is not None else "validation",
         "seeds": seeds,
         "heldout": {k: len(v) for k, v in test.items()},
         "door_episode": str(test["door"][0][0]) if test["door"] else None,

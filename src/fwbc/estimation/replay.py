@@ -25,12 +25,16 @@ SAMPLE_FIELDS = (
 )
 
 
-ESTIMATORS = ("hsr_force", "gmo_si", "next", "oracle")
+ESTIMATORS = ("hsr_force", "gmo_si", "next", "gt_sensor")
+GT_SENSOR_LABEL = "GT through sensor (sim)"
 
 
-def oracle_run(st: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The sim oracle: the true free-motion torque as the sensor would read it, minus the reading
-    (the physical limit set by sensor noise); only sim recordings carry it."""
+def gt_sensor_run(st: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Ground truth passed through the sensor model (sim only): the motor torque plus the true
+    external joint torque as the current sensor would read it without its random noise (gain error,
+    offset and its drift included), minus the reading. It knows τ_ext, the gain and the offset, so it
+    is a reference, not an estimator and not a bound any estimator could reach. (The stream column
+    keeps its first name, `oracle_tau_free_meas`, so older recordings still read.)"""
     if "oracle_tau_free_meas" not in st:
         raise ValueError("no oracle_tau_free_meas column: not a sim recording")
     tau = st["oracle_tau_free_meas"] - st["arm_tau_meas"]
@@ -45,8 +49,8 @@ def estimate_stream(st: dict[str, np.ndarray], estimator: str = "hsr_force", che
 
     if estimator not in ESTIMATORS:
         raise ValueError(f"unknown estimator {estimator!r}; choose from {', '.join(ESTIMATORS)}")
-    if estimator == "oracle":
-        out = oracle_run(st)
+    if estimator == "gt_sensor":
+        out = gt_sensor_run(st)
     else:
         from fwbc.estimation.gmo_si import GMOSI
         from fwbc.estimation.hsr_force import HSRForce
