@@ -142,7 +142,14 @@ def _bench_sweep(args: argparse.Namespace) -> int:
     from fwbc.eval.operator_bench import parse_seeds, run_sweep
 
     run_sweep(
-        args.variant, args.task, args.param, args.values.split(","), parse_seeds(args.seeds), args.json, not args.quiet
+        args.variant,
+        args.task,
+        args.param,
+        args.values.split(","),
+        parse_seeds(args.seeds),
+        args.json,
+        not args.quiet,
+        task_params=_task_params(args),
     )
     print(Path(args.json).with_suffix(".md").read_text())
     return 0
@@ -492,6 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
     bw.add_argument("--seeds", default="30000-30004", help="A-B (inclusive) or a,b,c; the same at every value")
     bw.add_argument("--json", required=True, help="records out (+ .md table, .png plot, .jsonl to resume)")
     bw.add_argument("--quiet", action="store_true")
+    _task_param_arg(bw)
     bw.set_defaults(func=_bench_sweep)
 
     bs = b.add_parser("success", help="closed-loop stage success of the policy variants (the paper's tables)")

@@ -125,9 +125,12 @@ def features_from_sample(s: ProprioSample, tau_meas_prev: np.ndarray, ddq: np.nd
 
 
 def free_motion_mask(st: dict[str, np.ndarray], dilate_ticks: int = 10) -> np.ndarray:
-    """Frames usable for fitting free-motion torque, from the operator's labels only (as on the real
-    robot, no ground truth): phase 'free' and no held payload; every touch, transition, contact-hold
-    and release frame is masked, and so are `dilate_ticks` around them (the torque settles)."""
+    """Frames usable for fitting free-motion torque, from the recording's phase labels: phase 'free'
+    and no held payload; every touch, transition, contact-hold and release frame is masked, and so are
+    `dilate_ticks` around them (the torque settles). The labels are the scripted operator's, and the
+    scripts time touches by the simulator's ground-truth contact (`sim.ground_truth().contact`): a sim
+    privilege. A real robot's labels come from the operator's own timeline, later and with missed
+    short touches; the 50 ms dilation covers some of that, not all (docs/estimation.md)."""
     bad = (np.asarray(st["payload_kg"]) > 0) | (np.asarray(st["phase"]) != "free")
     if dilate_ticks > 0 and bad.any():
         kernel = np.ones(2 * dilate_ticks + 1)

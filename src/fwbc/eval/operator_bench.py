@@ -127,16 +127,18 @@ def run_sweep(
     seeds: list[int],
     json_out: str | os.PathLike,
     progress: bool = True,
+    task_params: tuple[str, ...] = (),
 ) -> list[dict]:
     """The operator variant on `task` at each value of one task parameter (`NAME=VALUE` or
-    `NAME=xK` per value), the same seeds at every value; resumable like `run_bench`. Writes the
+    `NAME=xK` per value), the same seeds at every value; `task_params` hold at every value (e.g.
+    `sim.profile=hard`); resumable like `run_bench`. Writes the
     records, a Markdown table (`<json_out>.md`) and a plot of success against the value (`.png`)."""
     if not values:
         raise ValueError("no values to sweep")
     out = Path(json_out)
     rows = []
     for val in tqdm(values, desc=f"sweep {param}", unit="value", disable=not progress):
-        rows += run_bench([variant], [task], seeds, out, progress=False, task_params=(f"{param}={val}",))
+        rows += run_bench([variant], [task], seeds, out, progress=False, task_params=(f"{param}={val}", *task_params))
     out.write_text(json.dumps(rows, indent=1))
     lines = [
         f"| {param} | n | success (95 % CI) | mean stage | fell |",
@@ -144,7 +146,7 @@ def run_sweep(
     ]
     xs, ys, los, his = [], [], [], []
     for val in values:
-        rs = [r for r in rows if r["task_params"] == [f"{param}={val}"]]
+        rs = [r for r in rows if f"{param}={val}" in r["task_params"]]
         k, n = sum(r["success"] for r in rs), len(rs)
         lo, hi = wilson(k, n)
         drawn = [r["task_values"].get(param) for r in rs if r.get("task_values")]

@@ -62,3 +62,15 @@ def test_sim_ranges_fixed_or_scaled():
     cfg = sim_config_with(sim_over)
     assert cfg.randomisation.wheel_kv_scale == (1.2, 1.2)
     assert cfg.randomisation.ground_friction == pytest.approx((0.4, 0.6))
+
+
+def test_sim_profile_travels_as_a_task_parameter():
+    from fwbc.runtime.episode import _spec, start_task
+
+    _, _, sim, _, _ = start_task("door", 1, task_params=("sim.profile=hard", "closer_k_nm_per_rad=x2"))
+    assert sim.cfg.profile == "hard" and 1 <= sim.latency_ticks <= 2
+    assert _spec(Override.parse("sim.profile=hard")) == "sim.profile=hard"  # as manifests record it
+    _, _, sim, _, _ = start_task("door", 1)
+    assert sim.cfg.profile == "default" and sim.latency_ticks == 0
+    with pytest.raises(ValueError, match="unknown sim profile"):
+        start_task("door", 1, task_params=("sim.profile=soft",))
