@@ -64,6 +64,25 @@ def test_base_command_is_clipped_to_limits():
     assert np.allclose(wbc.clip_base_command([5.0, -5.0, 9.0]), wbc.base_limits * [1, -1, 1])
 
 
+def test_base_command_steps_are_ramped_at_the_acceleration_limit():
+    sim, wbc = SimRobot(), WBC()
+    s = sim.reset(seed=0)
+    step = np.array(wbc.cfg.base_accel_limit) * 0.005
+    target = np.array([5.0, -5.0, 9.0])  # a jump far past the limits
+    execs = []
+    for _ in range(60):
+        wbc.step(s, WBCCommand(base_vel_cmd=target.copy(), arm_q_target=HOME_ARM_Q_RAD))
+        execs.append(wbc.last_exec.copy())
+    execs = np.array(execs)
+    np.testing.assert_allclose(execs[0], step * [1, -1, 1])  # the first tick moves one step from rest
+    assert np.all(np.abs(np.diff(execs, axis=0)) <= step + 1e-12)
+    np.testing.assert_allclose(execs[-1], wbc.base_limits * [1, -1, 1])  # then it sits at the limits
+    wbc.step(s, WBCCommand(base_vel_cmd=np.zeros(3), arm_q_target=HOME_ARM_Q_RAD))
+    np.testing.assert_allclose(wbc.last_exec, wbc.base_limits * [1, -1, 1] - step * [1, -1, 1])  # a stop ramps too
+    wbc.reset()
+    np.testing.assert_array_equal(wbc.last_exec, np.zeros(3))
+
+
 def test_ik_reaches_a_pose():
     wbc = WBC()
     target = wbc.ee_pose_body(HOME_ARM_Q_RAD + 0.2)

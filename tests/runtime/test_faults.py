@@ -1,5 +1,5 @@
-"""Faults in the closed loop: the robot stays up, the base command stays finite and inside the
-WBC limits, the compensation residual never moves faster than its slew limit (so it decays and
+"""Faults in the closed loop: the robot stays up, the base command stays finite, inside the
+WBC limits and inside its acceleration limit, the compensation residual never moves faster than its slew limit (so it decays and
 resumes without a jump), every tick is logged, and every fault and reaction is in the log."""
 
 import numpy as np
@@ -17,6 +17,7 @@ from fwbc.runtime.faults import FAULTS, plan_faults
 
 LIMITS = np.array([WBCConfig().vx_limit_mps, WBCConfig().vy_limit_mps, WBCConfig().wz_limit_rps])
 SLEW = np.array(ShaperConfig().slew_per_s) * CONTROL_DT_S
+BASE_STEP = np.array(WBCConfig().base_accel_limit) * CONTROL_DT_S
 REACTION = {
     "torque_dropout": "estimator input invalid",
     "imu_freeze": "IMU frozen",
@@ -38,6 +39,7 @@ def check_envelope(res, st_):
     assert len(st_["t_s"]) == n  # every tick logged
     u = st_["base_cmd_exec"]
     assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= LIMITS + 1e-12)
+    assert np.all(np.abs(np.diff(u, axis=0)) <= BASE_STEP + 1e-12)  # the WBC's acceleration limit
     assert np.all(np.abs(np.diff(st_["comp_residual"], axis=0)) <= SLEW + 1e-12)
 
 

@@ -42,6 +42,10 @@ class WBCConfig:
     vx_limit_mps: float = 1.0
     vy_limit_mps: float = 0.5
     wz_limit_rps: float = 1.5
+    # the executed base command changes by at most this × 5 ms per tick (m/s², m/s², rad/s²): vx at
+    # about the traction limit μ g (μ 0.8); above every scripted demonstration's steps, so demonstrations
+    # are unchanged (`benchmarks/base_command_steps.py`), while a policy's jump at a chunk switch is ramped
+    base_accel_limit: tuple[float, float, float] = (8.0, 6.0, 8.0)
     attitude_kp: float = 0.5  # fraction of the geometric leg-length correction per rad of tilt
     attitude_kd_s: float = 0.03
     max_extension_change_m: float = 0.06
@@ -128,6 +132,7 @@ class WBC:
         self._weight_n = pin.computeTotalMass(mdl) * GRAVITY_MPS2
         self._leg_xy_list = self.leg_xy.tolist()
         self._base_limits_list = self.base_limits.tolist()
+        self._base_step_list = [a * CONTROL_DT_S for a in self.cfg.base_accel_limit]
         # wheel ground velocities (vx_i, vy_i) = A (vx, vy, ωz); odometry is its least-squares inverse
         a = np.zeros((8, 3))
         for i, (x_i, y_i) in enumerate(self.leg_xy):
@@ -200,7 +205,10 @@ class WBC:
 
         # ---- wheels: swerve (steer + drive) with yaw-rate PI on the gyro
         lim3 = self._base_limits_list
-        ux, uy, uz = (min(max(float(v), -m), m) for v, m in zip(cmd.base_vel_cmd, lim3, strict=True))
+        ux, uy, uz = (
+            min(max(float(v), -m, p - d), m, p + d)  # inside the limits, and at most d from the last tick's
+            for v, m, p, d in zip(cmd.base_vel_cmd, lim3, self.last_exec.tolist(), self._base_step_list, strict=True)
+        )
         self.last_exec = np.array([ux, uy, uz])
         if cfg.odometry_hold_ki_per_s > 0:
             ux, uy, uz = self._odometry_hold(s, ux, uy, uz, dt)
