@@ -1,6 +1,7 @@
 """Faults in the closed loop: the robot stays up, the base command stays finite, inside the
-WBC limits and inside its acceleration limit, the compensation residual never moves faster than its slew limit (so it decays and
-resumes without a jump), every tick is logged, and every fault and reaction is in the log."""
+WBC limits and inside its acceleration limit, the compensation residual never moves faster than its
+slew limit (so it decays and resumes without a jump), every tick is logged, and every fault and
+reaction is in the log."""
 
 import numpy as np
 import pytest
