@@ -32,9 +32,8 @@ def main() -> None:
     print(f"{len(paths)} episodes; per-tick change (vx m/s, vy m/s, ωz rad/s)")
     for k, v in worst.items():
         print(f"  max |Δ {k}|: {np.round(v, 4).tolist()}  = {np.round(v / CONTROL_DT_S, 2).tolist()} per s")
-    print(
-        f"  WBC limit:          {np.round(limit, 4).tolist()}  ratio of the worst step: {np.round(worst['base_cmd_exec'] / limit, 2).tolist()}"
-    )
+    ratio = np.round(worst["base_cmd_exec"] / limit, 2).tolist()
+    print(f"  WBC limit:          {np.round(limit, 4).tolist()}  ratio of the worst step: {ratio}")
 
 
 if __name__ == "__main__":
