@@ -110,3 +110,52 @@ def test_real_trials_in_process_and_in_workers_agree(tmp_path):
     assert hold["metrics"].keys() == rec["metrics"].keys()
     for k, v in rec["metrics"].items():  # torch's thread count may move the last bits of an action
         assert hold["metrics"][k] == (pytest.approx(v, abs=1e-3) if isinstance(v, float) else v)
+
+
+def test_estimate_quality_sweep_tables_and_plots_the_points(tmp_path):
+    # a fake world where success falls with the noise multiple and the delay
+    def stage_of(variant, task, seed):
+        k, delay_s = sb.QUALITY_VARIANTS[variant]["degraded"]
+        return 5 if seed % 8 >= k * 2 + delay_s * 40 else 2
+
+    trial, _ = _fake(stage_of)
+    variants = list(sb.QUALITY_VARIANTS)
+    rows = sb.run_bench(variants, ["door"], list(range(8)), tmp_path, trial=trial, videos=False, progress=False)
+    pts = sb.quality_points(rows, "door")
+    assert [p[0] for p in pts["noise"]] == [0.0, 0.5, 1.0, 2.0, 4.0]
+    assert [p[0] for p in pts["delay"]] == [0.0, 25.0, 50.0, 100.0]  # delay 0 is the ×0 noise point
+    assert [p[1] for p in pts["noise"]] == [1.0, 7 / 8, 6 / 8, 4 / 8, 0.0]
+    assert [p[1] for p in pts["delay"]] == [1.0, 7 / 8, 6 / 8, 4 / 8]
+    assert (tmp_path / "estimate_quality.png").stat().st_size > 0
+    assert "| door | delay | 50 ms | 8 | 75 [" in (tmp_path / "estimate_quality.md").read_text()
+
+
+def test_quality_variants_put_the_degraded_ground_truth_in_place_of_hsr_force(monkeypatch):
+    import fwbc.runtime.episode as episode
+    from fwbc.estimation.degraded import DegradedGroundTruth
+
+    seen = {}
+
+    def fake_rollout(policy, task, seed, out, **kw):
+        seen.update(kw, policy=policy)
+        return {
+            "stage": 1,
+            "fell": False,
+            "sim_s": 1.0,
+            "wall_s": 1.0,
+            "stage_times_s": [0.5],
+            "metrics": {},
+            "task_values": {},
+            "query": {},
+        }
+
+    monkeypatch.setattr(episode, "rollout", fake_rollout)
+    sb.run_trial("fwbc_delay_50ms", "door", 7)
+    est = seen["estimator_factory"](object())
+    assert isinstance(est, DegradedGroundTruth) and est.delay_ticks == 10 and est.noise_scale == 0
+    assert seen["compensation"] == "on" and seen["policy"] == sb.POLICIES["estimated"]  # both pathways: fwbc's
+    sb.run_trial("fwbc_noise_x2", "door", 7)
+    est = seen["estimator_factory"](object())
+    assert est.noise_scale == 2.0 and est.delay_ticks == 0 and est.seed == 7
+    sb.run_trial("fwbc", "door", 7)
+    assert seen["estimator_factory"] is None  # the real variants keep HSR-Force

@@ -14,6 +14,9 @@ Variants (policies by force source; the checkpoints are arguments, defaults in P
   fwbc_gt    ground-truth force into both pathways (FWBC-GT)
   pi05_hold  no force, the WBC's odometry velocity hold (a non-force baseline, issue 13)
   operator_* the scripted operator's reference rows (`fwbc bench operator`'s variants)
+  fwbc_noise_xK, fwbc_delay_Dms   the estimate-quality sweep: `fwbc` with HSR-Force replaced in both
+             pathways by the ground truth + K × HSR-Force's measured error, or late by D ms
+             (`fwbc.estimation.degraded`; QUALITY_VARIANTS, plotted in OUT/estimate_quality.png)
 """
 
 from __future__ import annotations
@@ -43,6 +46,18 @@ VARIANTS: dict[str, dict] = {
     "pi05_hold": {"force": "none", "compensation": "off", "hold": True},
     **{f"operator_{k}": {"operator": k} for k in OPERATOR_VARIANTS},
 }
+NOISE_MULTIPLES = (0.0, 0.5, 1.0, 2.0, 4.0)
+DELAYS_MS = (25, 50, 100)  # delay 0 is noise ×0
+QUALITY_VARIANTS = {
+    **{
+        f"fwbc_noise_x{k:g}": {"force": "estimated", "compensation": "on", "degraded": (k, 0.0)}
+        for k in NOISE_MULTIPLES
+    },
+    **{
+        f"fwbc_delay_{d}ms": {"force": "estimated", "compensation": "on", "degraded": (0.0, d / 1e3)} for d in DELAYS_MS
+    },
+}
+VARIANTS.update(QUALITY_VARIANTS)
 TASKS = ("door", "door_no_closer", "wipe")
 STAGE_NAMES = {
     "door": ("Approach", "Grasp", "Manipulate", "Push", "Cross"),
@@ -97,6 +112,12 @@ def run_trial(
 
         subscribers.append(VideoLog(video, image_px=240))
     wbc_config = WBCConfig(odometry_hold_ki_per_s=HOLD_KI_PER_S) if spec.get("hold") else None
+    factory = None
+    if "degraded" in spec:
+        from fwbc.estimation.degraded import DegradedGroundTruth
+
+        k, delay_s = spec["degraded"]
+        factory = lambda sim: DegradedGroundTruth(sim, noise_scale=k, delay_s=delay_s, seed=seed)  # noqa: E731
     with tempfile.TemporaryDirectory() as tmp:
         r = rollout(
             policy,
@@ -109,6 +130,7 @@ def run_trial(
             subscribers=subscribers,
             max_seconds=max_seconds,
             task_params=tuple(task_params),
+            estimator_factory=factory,
         )
     stage = int(r["stage"])
     return {
@@ -210,6 +232,9 @@ def run_bench(
     (out / "table.md").write_text(markdown(report))
     (out / "table.tex").write_text(latex(report))
     plot_funnel(report, out / "funnel.png")
+    if any(v in QUALITY_VARIANTS for v in variants):
+        (out / "estimate_quality.md").write_text(quality_markdown(rows, tasks))
+        plot_quality(rows, tasks, out / "estimate_quality.png")
     return rows
 
 
@@ -362,6 +387,65 @@ def plot_funnel(report: dict, path: str | Path) -> Path:
         ax.set_title(t)
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def quality_points(rows: list[dict], task: str) -> dict[str, list[tuple[float, float, tuple[float, float], int]]]:
+    """The estimate-quality sweep of one task: {"noise": [(K, final-stage rate, CI, n)], "delay": [(ms, …)]};
+    delay 0 is the ×0 noise point (the undelayed ground truth)."""
+    pts: dict[str, list] = {"noise": [], "delay": []}
+    for v, spec in QUALITY_VARIANTS.items():
+        final = np.array([r["stages"][-1] for r in rows if r["variant"] == v and r["task"] == task], float)
+        if not final.size:
+            continue
+        k, delay_s = spec["degraded"]
+        point = (float(final.mean()), bootstrap_ci(final), int(final.size))
+        if delay_s == 0:
+            pts["noise"].append((k, *point))
+            if k == 0:
+                pts["delay"].append((0.0, *point))
+        else:
+            pts["delay"].append((1e3 * delay_s, *point))
+    return {key: sorted(v) for key, v in pts.items()}
+
+
+def quality_markdown(rows: list[dict], tasks: list[str]) -> str:
+    out = ["| task | sweep | value | n | final-stage success % [95 % CI] |", "|---|---|---|---|---|"]
+    for t in tasks:
+        for key, unit in (("noise", "× HSR-Force error"), ("delay", "ms")):
+            for x, rate, ci, n in quality_points(rows, t)[key]:
+                out.append(f"| {t} | {key} | {x:g} {unit} | {n} | {_pct(rate, ci)} |")
+    return "\n".join(out) + "\n"
+
+
+def plot_quality(rows: list[dict], tasks: list[str], path: str | Path) -> Path:
+    """Final-stage success against the noise multiple and against the delay, one line per task, 95 % CIs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.4))
+    for ax, key, label in (
+        (axes[0], "noise", "noise (× HSR-Force's measured error)"),
+        (axes[1], "delay", "delay (ms)"),
+    ):
+        for t in tasks:
+            pts = quality_points(rows, t)[key]
+            if not pts:
+                continue
+            x = np.array([p[0] for p in pts])
+            r = 100 * np.array([p[1] for p in pts])
+            ci = 100 * np.array([p[2] for p in pts])
+            ax.errorbar(x, r, yerr=[r - ci[:, 0], ci[:, 1] - r], marker="o", capsize=3, label=f"{t} (n={pts[0][3]})")
+        ax.set_xlabel(label)
+        ax.set_ylabel("final-stage success (%)")
+        ax.set_ylim(-5, 105)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

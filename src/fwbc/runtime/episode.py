@@ -264,10 +264,13 @@ def rollout(
     faults: str = "",
     noise_scale: float | None = None,
     task_params=(),
+    estimator_factory=None,
 ) -> dict:
     """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
     estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
-    log). Returns (and writes to OUT/rollout_ep_N.json) the episode's summary."""
+    log); `estimator_factory(sim)` builds another estimator in its place (e.g. the degraded ground
+    truth of the estimate-quality sweep, `fwbc.estimation.degraded`). Returns (and writes to
+    OUT/rollout_ep_N.json) the episode's summary."""
     from fwbc.compensation.chain import CompensationChain
     from fwbc.estimation.hsr_force import HSRForce
 
@@ -275,7 +278,10 @@ def rollout(
     spec = infer.spec
     task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config, task_params)
     chain = CompensationChain.shipped() if compensation != "off" else None
-    est = chain.est if chain is not None else HSRForce.load(shipped("hsr_force"))
+    if estimator_factory is not None:
+        est = estimator_factory(sim)
+    else:
+        est = chain.est if chain is not None else HSRForce.load(shipped("hsr_force"))
     seconds = task.max_seconds if max_seconds is None else max_seconds
     robot = sim
     fault_plan = plan_faults(faults, seed, seconds) if faults else []
