@@ -72,6 +72,7 @@ def _collect(args: argparse.Namespace) -> int:
         workers=args.workers,
         task_params=_task_params(args),
         dagger=args.dagger,
+        ray_address=args.ray,
     )
     ok = sum(r["success"] for r in rows)
     print(f"{args.out}: {len(rows)} episodes, {ok} reached all five stages")
@@ -449,6 +450,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood, eval (1:2)")
     c.add_argument("--no-lerobot", action="store_true", help="skip the LeRobotDataset export")
     c.add_argument("--workers", type=int, default=1, help="episodes in parallel processes (one core each)")
+    c.add_argument("--ray", default=None, help="episodes as Ray tasks: a cluster address (shared OUT), or 'local'")
     c.add_argument(
         "--dagger",
         default=None,

@@ -162,20 +162,11 @@ def _trials_local(todo, policies, videos, workers: int, max_seconds, task_params
     return map_unordered(_trial_job, jobs, workers)
 
 
-def _trials_ray(todo, policies, videos, address: str, max_seconds, task_params) -> Iterable[dict]:
-    try:
-        import ray
-    except ImportError as e:
-        raise RuntimeError("--ray needs Ray: pip install 'fwbc[ray]'") from e
-    if address == "local":
-        ray.init(local_mode=True, ignore_reinit_error=True, include_dashboard=False)
-    else:
-        ray.init(address=address, ignore_reinit_error=True)
-    remote = ray.remote(num_cpus=1)(run_trial)
-    pending = [remote.remote(v, t, s, policies, videos.get((v, t, s)), max_seconds, task_params) for v, t, s in todo]
-    while pending:
-        ready, pending = ray.wait(pending, num_returns=1)
-        yield ray.get(ready[0])
+def _trials_ray(todo, policies, videos, address: str, max_seconds, task_params, workers: int) -> Iterable[dict]:
+    from fwbc.data.pool import map_unordered
+
+    jobs = [(v, t, s, policies, videos.get((v, t, s)), max_seconds, task_params) for v, t, s in todo]
+    return map_unordered(_trial_job, jobs, workers, ray_address=address)
 
 
 def run_bench(
@@ -220,7 +211,7 @@ def run_bench(
     if trial is not None:  # a caller's trial function (tests), run in-process
         stream = (trial(v, t, s, policies, vid.get((v, t, s)), max_seconds, task_params) for v, t, s in todo)
     elif ray_address:
-        stream = _trials_ray(todo, policies, vid, ray_address, max_seconds, task_params)
+        stream = _trials_ray(todo, policies, vid, ray_address, max_seconds, task_params, workers)
     else:
         stream = _trials_local(todo, policies, vid, workers, max_seconds, task_params)
     for rec in tqdm(stream, total=len(todo), desc="bench success", unit="trial", disable=not progress):

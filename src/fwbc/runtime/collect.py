@@ -67,8 +67,10 @@ def collect(
     workers: int = 1,
     task_params: tuple[str, ...] = (),
     dagger: str | None = None,
+    ray_address: str | None = None,
 ) -> list[dict]:
-    """Run the plan's missing episodes (in `workers` processes when > 1) and export the LeRobot
+    """Run the plan's missing episodes (in `workers` processes when > 1, or as Ray tasks with
+    `ray_address`: a cluster address, or "local"; OUT must then be a folder every node sees) and export the LeRobot
     dataset. Every finished episode is in manifest.jsonl at once (a crash loses only the episodes in
     progress); at the end the manifest is rewritten in episode order, so the folder is the same,
     file for file, whatever the number of workers."""
@@ -110,7 +112,7 @@ def collect(
         total=len(todo), desc=f"collect ({workers} worker{'s' * (workers > 1)})", unit="episode", disable=not progress
     )
     ok = 0
-    for summary in map_unordered(_one_episode, todo, workers):
+    for summary in map_unordered(_one_episode, todo, workers, ray_address=ray_address):
         append_manifest(out, summary)
         ok += int(summary.success)
         bar.update(1)
