@@ -7,7 +7,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from fwbc.robot.interface import ProprioSample
+from fwbc.robot.interface import CONTROL_HZ, ProprioSample
 
 SAMPLE_FIELDS = (
     "arm_q",
@@ -37,7 +37,11 @@ def gt_sensor_run(st: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     keeps its first name, `oracle_tau_free_meas`, so older recordings still read.)"""
     if "oracle_tau_free_meas" not in st:
         raise ValueError("no oracle_tau_free_meas column: not a sim recording")
-    tau = st["oracle_tau_free_meas"] - st["arm_tau_meas"]
+    # row k is logged at loop tick k and holds the sample measured at t_s (earlier with sensing
+    # latency); the reference of that reading is the row logged at its measurement instant
+    k = np.arange(len(st["t_s"]))
+    at = np.clip(np.round(np.asarray(st["t_s"], float) * CONTROL_HZ).astype(int), 0, k)
+    tau = st["oracle_tau_free_meas"][at] - st["arm_tau_meas"]
     return {"tau_ext_hat": tau, "alpha": np.zeros(len(tau)), "valid": np.all(np.isfinite(tau), axis=1)}
 
 
