@@ -10,6 +10,7 @@ import torch
 
 from fwbc.data.stream import read_stream
 from fwbc.estimation.hsr_force import (
+    SIGMA_FLOOR_NM,
     CheckpointError,
     HSRForce,
     HSRForceConfig,
@@ -53,10 +54,11 @@ def test_gate_thresholds_are_free_motion_statistics_and_speed_aware(trained):
     )
     assert abs(np.mean(z > est.z_lo) - (1 - est.cfg.gate_quantile)) < 2 / len(z)
     assert math.isclose(est.z_hi, est.cfg.gate_hi_factor * est.z_lo)
-    # σ_j(v) is the expert's free-motion spread: positive at rest; the same residual counts for
-    # less in fast motion wherever the fitted spread grows with speed
-    sigma0 = est.gate_scale[:, 0]
-    assert np.all(sigma0 > 0) and np.all(est.gate_scale[:, 1] >= 0)
+    # σ_j(v) = max(a_j + b_j v, floor) is the expert's free-motion spread: the fitted line may cross
+    # zero at rest (a_j < 0), the floor keeps σ positive; it never falls with speed (b_j ≥ 0), so the
+    # same residual counts for less in fast motion wherever the fitted spread grows with speed
+    sigma0 = np.maximum(est.gate_scale[:, 0], SIGMA_FLOOR_NM)
+    assert np.all(sigma0 >= SIGMA_FLOOR_NM) and np.all(est.gate_scale[:, 1] >= 0)
     r = 3 * est.z_lo * sigma0 / np.sqrt(6)  # ‖r ⊘ σ(0)‖ = 3 z_lo: far outside free motion at rest
     at_rest, fast = (normalised_residual(r, v, est.gate_scale) for v in (0.0, 2.0))
     assert at_rest > est.z_hi and gate(at_rest, est.z_lo, est.z_hi) == 1.0
