@@ -46,6 +46,7 @@ class DegradedGroundTruth:
         self.rho = np.clip(np.asarray(error_lag1, float), 0.0, 0.9999)
         if self.sd.shape != (6,) or self.rho.shape != (6,):
             raise ValueError("error_sd_nm and error_lag1 need one value per arm joint (6)")
+        self._innovation_sd = np.sqrt(1.0 - self.rho**2) * self.sd
         self.reset()
 
     def reset(self) -> None:
@@ -55,7 +56,9 @@ class DegradedGroundTruth:
 
     def step(self, s: ProprioSample) -> EstimatorOutput:
         self.past.append(np.asarray(self.world.ground_truth().tau_ext_nm, float).copy())
-        # AR(1): e_t = ρ e_{t−1} + √(1 − ρ²) σ z keeps the s.d. σ and the lag-one correlation ρ
-        self.noise = self.rho * self.noise + np.sqrt(1.0 - self.rho**2) * self.sd * self.rng.standard_normal(6)
-        tau = self.past[0] + self.noise_scale * self.noise  # the oldest kept: `delay_ticks` ago (fewer at the start)
+        tau = self.past[0]  # the oldest kept: `delay_ticks` ago (fewer at the start)
+        if self.noise_scale > 0:
+            # AR(1): e_t = ρ e_{t−1} + √(1 − ρ²) σ z keeps the s.d. σ and the lag-one correlation ρ
+            self.noise = self.rho * self.noise + self._innovation_sd * self.rng.standard_normal(6)
+            tau = tau + self.noise_scale * self.noise
         return EstimatorOutput(tau_ext_nm=tau, alpha=0.0, valid=True)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -155,20 +155,6 @@ def _trial_job(job: tuple) -> dict:
     return run_trial(*job)
 
 
-def _trials_local(todo, policies, videos, workers: int, max_seconds, task_params) -> Iterable[dict]:
-    from fwbc.data.pool import map_unordered
-
-    jobs = [(v, t, s, policies, videos.get((v, t, s)), max_seconds, task_params) for v, t, s in todo]
-    return map_unordered(_trial_job, jobs, workers)
-
-
-def _trials_ray(todo, policies, videos, address: str, max_seconds, task_params, workers: int) -> Iterable[dict]:
-    from fwbc.data.pool import map_unordered
-
-    jobs = [(v, t, s, policies, videos.get((v, t, s)), max_seconds, task_params) for v, t, s in todo]
-    return map_unordered(_trial_job, jobs, workers, ray_address=address)
-
-
 def run_bench(
     variants: list[str],
     tasks: list[str],
@@ -208,12 +194,13 @@ def run_bench(
         (out / "videos").mkdir(exist_ok=True)
         vid = {(v, t, seeds[0]): str(out / "videos" / f"{v}_{t}_{seeds[0]}.mp4") for v in variants for t in tasks}
         vid = {k: p for k, p in vid.items() if not VARIANTS[k[0]].get("operator")}
+    jobs = [(v, t, s, policies, vid.get((v, t, s)), max_seconds, task_params) for v, t, s in todo]
     if trial is not None:  # a caller's trial function (tests), run in-process
-        stream = (trial(v, t, s, policies, vid.get((v, t, s)), max_seconds, task_params) for v, t, s in todo)
-    elif ray_address:
-        stream = _trials_ray(todo, policies, vid, ray_address, max_seconds, task_params, workers)
-    else:
-        stream = _trials_local(todo, policies, vid, workers, max_seconds, task_params)
+        stream = (trial(*job) for job in jobs)
+    else:  # processes, Ray tasks or this process (fwbc.data.pool)
+        from fwbc.data.pool import map_unordered
+
+        stream = map_unordered(_trial_job, jobs, workers, ray_address=ray_address)
     for rec in tqdm(stream, total=len(todo), desc="bench success", unit="trial", disable=not progress):
         log.append(rec)
     rows = [log.done[(v, t, s)] for s in seeds for t in tasks for v in variants]

@@ -92,6 +92,10 @@ class SimRobot:
         self._arm_body_ids = np.array([m.body(n).id for n in ARM_BODY_NAMES])
         self._base_body = m.body("base").id
         self._floor_geom = m.geom("floor").id if "floor" in [m.geom(i).name for i in range(m.ngeom)] else -1
+        mc = self.cfg.motor  # the `hard` profile's per-tick friction (docs/sim.md "Profiles"); off by default
+        self._dyn_friction = bool(
+            any(mc.arm_load_friction_frac) or mc.arm_stribeck_ratio != 1.0 or any(mc.friction_warmup_drop)
+        )
         self._apply_plant_error()
         self._nominal = {
             "body_ipos": m.body_ipos.copy(),
@@ -133,9 +137,6 @@ class SimRobot:
         self.gyro_bias = np.zeros(3)
         self.acc_bias = np.zeros(3)
         # the `hard` profile's effects (off by default: no random draws then, so default episodes are unchanged)
-        self._dyn_friction = bool(
-            any(mc.arm_load_friction_frac) or mc.arm_stribeck_ratio != 1.0 or any(mc.friction_warmup_drop)
-        )
         self._arm_fc_ep = m.dof_frictionloss[self.arm_dadr].copy()  # this episode's Coulomb friction (randomised)
         self._fric_drop = float(self.rng.uniform(*mc.friction_warmup_drop)) if any(mc.friction_warmup_drop) else 0.0
         self._offset_drift = (
