@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from fwbc.sim.config import Randomisation, SimConfig, sim_profile
+from fwbc.sim.config import SENSOR_SETTINGS, Randomisation, SimConfig, sim_profile
 from fwbc.sim.tasks.base import Override, Task, TaskParams
 from fwbc.sim.tasks.door import Door, DoorNoCloser
 from fwbc.sim.tasks.pick_place import PickPlace
@@ -20,7 +20,7 @@ TASKS = ("door", "door_no_closer", "wipe", "pick_place", "excite", "calib", "tou
 MANIPULATION_TASKS = ("door", "door_no_closer", "wipe", "pick_place")
 
 
-SIM_PREFIX = "sim."  # `sim.FIELD`: a per-episode randomisation range of the robot sim (SimConfig.randomisation)
+SIM_PREFIX = "sim."  # `sim.FIELD`: a randomisation range (SimConfig.randomisation) or a sensor setting (SENSOR_SETTINGS)
 SIM_SCALE_LIMITS = (0.05, 10.0)
 PROFILE_PARAM = "sim.profile"  # `--sim-profile NAME` (fwbc.sim.config.PROFILES) travels as this task parameter
 
@@ -49,16 +49,50 @@ def sim_config_with(overrides: tuple[Override, ...], config: SimConfig | None = 
     rnd = cfg.randomisation
     ranges = [f.name for f in dataclasses.fields(Randomisation) if isinstance(getattr(rnd, f.name), tuple)]
     new = {}
+    settings: dict[str, dict] = {"sensors": {}, "motor": {}}
     for o in overrides:
         name = o.name.removeprefix(SIM_PREFIX)
+        if name in SENSOR_SETTINGS:
+            group, fld = name.split(".")
+            settings[group][fld] = _sensor_value(o, getattr(getattr(cfg, group), fld))
+            continue
         if name not in ranges:
-            raise ValueError(f"unknown sim parameter {o.name!r}; valid: {', '.join(SIM_PREFIX + r for r in ranges)}")
+            valid = [SIM_PREFIX + r for r in (*ranges, *SENSOR_SETTINGS)]
+            raise ValueError(f"unknown sim parameter {o.name!r}; valid: {', '.join(valid)}")
         lo, hi = new.get(name, getattr(rnd, name))
         lo, hi = (lo * o.value, hi * o.value) if o.scale else (o.value, o.value)
         if not (SIM_SCALE_LIMITS[0] <= lo <= hi <= SIM_SCALE_LIMITS[1]):
             raise ValueError(f"{o.name}: range ({lo:g}, {hi:g}) outside the limits {SIM_SCALE_LIMITS} (multipliers)")
         new[name] = (lo, hi)
-    return dataclasses.replace(cfg, randomisation=dataclasses.replace(rnd, **new))
+    sensors = dataclasses.replace(cfg.sensors, **settings["sensors"])
+    if sensors.latency_ticks_max is not None and sensors.latency_ticks_max < sensors.latency_ticks:
+        raise ValueError(
+            f"{SIM_PREFIX}sensors.latency_ticks_max = {sensors.latency_ticks_max} is below "
+            f"latency_ticks = {sensors.latency_ticks}"
+        )
+    return dataclasses.replace(
+        cfg,
+        randomisation=dataclasses.replace(rnd, **new),
+        sensors=sensors,
+        motor=dataclasses.replace(cfg.motor, **settings["motor"]),
+    )
+
+
+def _sensor_value(o: Override, current):
+    """A sensor setting fixed (`=V`) or scaled (`=xK`, of the profile's value), inside its limits;
+    integer settings (counts, ticks) must come out whole."""
+    name = o.name.removeprefix(SIM_PREFIX)
+    unit, (lo, hi) = SENSOR_SETTINGS[name]
+    if o.scale and current is None:
+        raise ValueError(f"{o.name}: unset in this profile, so it cannot be scaled; give a value")
+    v = current * o.value if o.scale else o.value
+    if not lo <= v <= hi:
+        raise ValueError(f"{o.name} = {v:g} {unit} is outside its limits [{lo:g}, {hi:g}]")
+    if isinstance(current, int) or name.endswith(("_ticks", "_ticks_max", "_per_rev")):
+        if abs(v - round(v)) > 1e-9:
+            raise ValueError(f"{o.name} = {v:g}: must be a whole number of {unit}")
+        return int(round(v))
+    return float(v)
 
 
 def make_task(

@@ -63,6 +63,27 @@ class SensorEffects:
     velocity_from_encoder: bool = False  # joint velocity = difference of encoder readings (no own channel)
 
 
+# Sensor settings a robustness sweep may set through `--task-param sim.sensors.FIELD=V|xK` (and the
+# current sensor's, `sim.motor.FIELD`): field → (unit, limits of the value). The limits are the
+# physically meaningful span (a noise s.d. ≥ 0 and at most ~100× the nominal; latency ≤ 100 ms).
+SENSOR_SETTINGS: dict[str, tuple[str, tuple[float, float]]] = {
+    "sensors.encoder_counts_per_rev": ("counts/rev (0 = exact)", (0, 2**24)),
+    "sensors.joint_vel_noise_sd_rps": ("rad/s", (0.0, 1.0)),
+    "sensors.gyro_noise_sd_rps": ("rad/s", (0.0, 0.5)),
+    "sensors.gyro_bias_walk_rps_per_sqrt_s": ("rad/s/√s", (0.0, 0.05)),
+    "sensors.acc_noise_sd_mps2": ("m/s²", (0.0, 5.0)),
+    "sensors.acc_bias_walk_mps2_per_sqrt_s": ("m/s²/√s", (0.0, 0.5)),
+    "sensors.quat_noise_sd_rad": ("rad", (0.0, 0.2)),
+    "sensors.latency_ticks": ("ticks of 5 ms", (0, 20)),
+    "sensors.latency_ticks_max": ("ticks of 5 ms", (0, 20)),
+    "motor.tau_noise_frac": ("fraction of |τ_motor|", (0.0, 1.0)),
+    "motor.tau_noise_floor_nm": ("N·m", (0.0, 2.0)),
+    "motor.arm_tau_offset_sd_nm": ("N·m", (0.0, 5.0)),
+    "motor.leg_tau_offset_sd_nm": ("N·m", (0.0, 10.0)),
+    "motor.tau_gain_err_max": ("fraction", (0.0, 0.5)),
+}
+
+
 @dataclass(frozen=True)
 class PlantError:
     """The arm as built differs from its description (which the estimators and the WBC use): each

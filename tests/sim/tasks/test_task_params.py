@@ -74,3 +74,36 @@ def test_sim_profile_travels_as_a_task_parameter():
     assert sim.cfg.profile == "default" and sim.latency_ticks == 0
     with pytest.raises(ValueError, match="unknown sim profile"):
         start_task("door", 1, task_params=("sim.profile=soft",))
+
+
+def test_sensor_settings_fixed_or_scaled():
+    from fwbc.runtime.episode import start_task
+
+    specs = ("sim.sensors.latency_ticks=3", "sim.motor.tau_noise_frac=x2", "sim.sensors.gyro_noise_sd_rps=0.01")
+    _, _, sim, _, _ = start_task("door", 1, task_params=specs)
+    assert sim.latency_ticks == 3
+    assert sim.cfg.motor.tau_noise_frac == pytest.approx(0.04)
+    assert sim.cfg.sensors.gyro_noise_sd_rps == 0.01
+    # the hard profile's own latency range can be scaled or fixed like any other setting
+    cfg = sim_config_with(split_task_params(["sim.profile=hard", "sim.sensors.latency_ticks_max=x3"])[1])
+    assert (cfg.sensors.latency_ticks, cfg.sensors.latency_ticks_max) == (1, 6)
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("sim.sensors.gyro_noise_sd_rps=-0.1", "outside its limits"),
+        ("sim.sensors.latency_ticks=2.5", "whole number"),
+        ("sim.sensors.latency_ticks=21", "outside its limits"),
+        ("sim.sensors.latency_ticks_max=x2", "cannot be scaled"),  # unset (None) in the default profile
+        ("sim.sensors.no_such_noise=1", "sim.sensors.gyro_noise_sd_rps"),  # the list of valid names
+    ],
+)
+def test_bad_sensor_settings_are_refused(spec, match):
+    with pytest.raises(ValueError, match=match):
+        sim_config_with(split_task_params([spec])[1])
+
+
+def test_latency_range_must_be_ordered():
+    with pytest.raises(ValueError, match="below"):
+        sim_config_with(split_task_params(["sim.sensors.latency_ticks=4", "sim.sensors.latency_ticks_max=2"])[1])
