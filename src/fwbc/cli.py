@@ -168,7 +168,10 @@ def _task_param_arg(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="NAME=VALUE|NAME=xK",
-        help="fix or rescale a task parameter, a sim randomisation range (sim.FIELD) or a sensor setting (sim.sensors.FIELD, sim.motor.FIELD); docs/tasks.md; repeatable",
+        help=(
+            "fix or rescale a task parameter, a sim randomisation range (sim.FIELD) or a sensor setting "
+            "(sim.sensors.FIELD, sim.motor.FIELD); docs/tasks.md; repeatable"
+        ),
     )
     p.add_argument(
         "--sim-profile",

@@ -20,7 +20,8 @@ TASKS = ("door", "door_no_closer", "wipe", "pick_place", "excite", "calib", "tou
 MANIPULATION_TASKS = ("door", "door_no_closer", "wipe", "pick_place")
 
 
-SIM_PREFIX = "sim."  # `sim.FIELD`: a randomisation range (SimConfig.randomisation) or a sensor setting (SENSOR_SETTINGS)
+# `sim.FIELD`: a randomisation range (SimConfig.randomisation) or a sensor setting (SENSOR_SETTINGS)
+SIM_PREFIX = "sim."
 SIM_SCALE_LIMITS = (0.05, 10.0)
 PROFILE_PARAM = "sim.profile"  # `--sim-profile NAME` (fwbc.sim.config.PROFILES) travels as this task parameter
 
