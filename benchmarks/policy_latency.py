@@ -6,13 +6,18 @@ Per query (batch 1, three 48 px cameras, 64 prompt tokens, chunk 15, 10 Euler st
 - the same weights on plain π0.5's path (`action_out_proj` an `nn.Linear`; LeRobot's PI05Policy
   `predict_action_chunk`), measured interleaved in the same process.
 Targets: tiny chunk ≤ 30 ms (the 15 Hz period is 66 ms); force-path overhead ≤ 5 %.
-Also the processor (normalise + prompt + tokenise) per query. Run: python benchmarks/policy_latency.py
+`--instrument` also times the force path's pieces alone (median of `--n` calls each): the input
+checks and context (`_set_force_context`), the per-query constants (force tokens, gate and the
+folded attention, `_inference_cache`), and one fused output projection against the plain Linear
+on the same Z (the per-Euler-step cost). `--json PATH` writes every figure.
+Run: python benchmarks/policy_latency.py [--n 200] [--instrument] [--json docs/policy/latency.json]
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import json
 import logging
 import statistics
 import time
@@ -59,6 +64,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--instrument", action="store_true", help="also time the force path's pieces alone")
+    ap.add_argument("--json", default=None)
     args = ap.parse_args()
     from lerobot.policies.pi05.modeling_pi05 import PI05Policy
 
@@ -88,6 +95,59 @@ def main() -> None:
         print(f"  {k:11s} chunk latency median {med[k]:.2f} ms, p90 {p90[k]:.2f} ms")
     print(f"  force-path overhead: {100 * (med['pi05_force'] / med['pi05'] - 1):+.1f} % (median), target ≤ 5 %")
     print(f"  target ≤ 30 ms per chunk: {'met' if med['pi05_force'] <= 30 else 'NOT met'}")
+    res = {
+        "command": f"python benchmarks/policy_latency.py --n {args.n} --threads {args.threads}"
+        + (" --instrument" if args.instrument else ""),
+        "parameters_m": round(n_params / 1e6, 3),
+        "chunk_ms_median": {k: round(v, 3) for k, v in med.items()},
+        "chunk_ms_p90": {k: round(v, 3) for k, v in p90.items()},
+        "force_path_overhead_pct": round(100 * (med["pi05_force"] / med["pi05"] - 1), 2),
+    }
+    if args.instrument:
+        res["pieces_ms_median"] = pieces = instrument(cfg, force, plain, batch, args.n)
+        pieces["plain_chunk_per_euler_step"] = round(med["pi05"] / cfg.num_inference_steps, 4)
+        for k, v in pieces.items():
+            print(f"  {k:28s} {v:.4f} ms")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(res, f, indent=2)
+            f.write("\n")
+
+
+def _median_ms(f, n: int) -> float:
+    for _ in range(5):
+        f()
+    t = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        f()
+        t.append((time.perf_counter() - t0) * 1e3)
+    return round(statistics.median(t), 4)
+
+
+@torch.no_grad()
+def instrument(cfg, force, plain, batch, n: int) -> dict:
+    """The force path's pieces, each alone on the query's real inputs."""
+    fusion = force.fusion
+    z = torch.randn(1, cfg.chunk_size, fusion.in_features)
+
+    def checks():
+        force._set_force_context(batch)
+
+    def constants():
+        fusion._token_cache = None
+        fusion._inference_cache()
+
+    force._set_force_context(batch)
+    out = {
+        "input_checks_per_query": _median_ms(checks, n),
+        "constants_per_query": _median_ms(constants, n),
+        "fused_proj_per_euler_step": _median_ms(lambda: fusion(z), n),
+        "plain_linear_per_euler_step": _median_ms(lambda: plain.model.action_out_proj(z), n),
+    }
+    fusion.set_force_context(None)
+    out["added_per_euler_step"] = round(out["fused_proj_per_euler_step"] - out["plain_linear_per_euler_step"], 4)
+    return out
 
 
 if __name__ == "__main__":
