@@ -73,6 +73,7 @@ def _collect(args: argparse.Namespace) -> int:
         task_params=_task_params(args),
         dagger=args.dagger,
         ray_address=args.ray,
+        max_seconds=args.max_seconds,
     )
     ok = sum(r["success"] for r in rows)
     print(f"{args.out}: {len(rows)} episodes, {ok} reached all five stages")
@@ -459,6 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="a policy drives while the operator labels each frame (DAgger data; docs/policy.md)",
     )
+    c.add_argument("--max-seconds", type=float, default=None, help="cap each episode below its task's time limit")
     _task_param_arg(c)
     c.set_defaults(func=_collect)
 

@@ -215,3 +215,13 @@ def test_dagger_episode_records_the_operators_labels_while_the_policy_drives(tmp
     assert not np.allclose(st["base_cmd_nom"], read_stream(tmp_path / "op" / plain.stream)["base_cmd_nom"])
     with pytest.raises(ValueError, match="px cameras"):
         run_episode("door", 0, 11, tmp_path / "bad", dagger="tiny_none", cameras=True, image_px=32, max_seconds=0.5)
+
+
+def test_max_seconds_caps_every_episode_and_is_a_setting(tmp_path):
+    out = tmp_path / "cap"
+    rows = collect(out, task="touch", episodes=2, seed=1, cameras=False, export=False, progress=False, max_seconds=1.5)
+    assert [r["seconds"] for r in rows] == [1.5, 1.5] and all(r["n_ticks"] == 300 for r in rows)
+    with pytest.raises(ValueError, match="different settings"):  # a resume may not change the cap
+        collect(out, task="touch", episodes=2, seed=1, cameras=False, export=False, resume=True, progress=False)
+    with pytest.raises(ValueError, match="max-seconds"):
+        collect(tmp_path / "bad", task="touch", episodes=1, cameras=False, progress=False, max_seconds=0)

@@ -134,11 +134,16 @@ def table_markdown(results: list[dict]) -> str:
 
 
 def discover_runs(path: str | os.PathLike) -> list[Path]:
-    """Checkpoints under a folder of runs (e.g. OUT/{none,estimated,gt}/last), or the folder itself."""
+    """Checkpoints under a folder of runs (e.g. OUT/{none,estimated,gt}/last, or the shipped
+    checkpoints' folder), or the folder itself."""
     p = Path(path)
     if (p / "last").exists() or (p / "model.safetensors").exists() or (p / "pretrained_model").exists():
         return [p]
-    runs = sorted(d for d in p.iterdir() if d.is_dir() and (d / "last").exists()) if p.exists() else []
+    runs = (
+        sorted(d for d in p.iterdir() if d.is_dir() and ((d / "last").exists() or (d / "model.safetensors").exists()))
+        if p.exists()
+        else []
+    )
     if not runs:
         raise FileNotFoundError(f"{p}: no pi05_force checkpoints")
     return runs

@@ -68,12 +68,16 @@ def collect(
     task_params: tuple[str, ...] = (),
     dagger: str | None = None,
     ray_address: str | None = None,
+    max_seconds: float | None = None,
 ) -> list[dict]:
     """Run the plan's missing episodes (in `workers` processes when > 1, or as Ray tasks with
     `ray_address`: a cluster address, or "local"; OUT must then be a folder every node sees) and export the LeRobot
     dataset. Every finished episode is in manifest.jsonl at once (a crash loses only the episodes in
     progress); at the end the manifest is rewritten in episode order, so the folder is the same,
-    file for file, whatever the number of workers."""
+    file for file, whatever the number of workers. `max_seconds` caps each episode below its task's
+    time limit (DAgger rounds: a policy that stalls would otherwise fill the round with one state)."""
+    if max_seconds is not None and not max_seconds > 0:
+        raise ValueError(f"--max-seconds must be > 0, got {max_seconds}")
     if workers < 1:
         raise ValueError(f"--workers must be ≥ 1, got {workers}")
     out = Path(out_dir)
@@ -91,11 +95,12 @@ def collect(
         "variant": variant,
         "task_params": list(task_params),
         "dagger": str(dagger or ""),
+        "max_seconds": max_seconds,
     }
     meta_path = out / "collect.json"
     if resume and meta_path.exists():
         old = json.loads(meta_path.read_text())
-        defaults = {"task_params": [], "dagger": ""}  # keys older folders do not have
+        defaults = {"task_params": [], "dagger": "", "max_seconds": None}  # keys older folders do not have
         if {k: old.get(k, defaults.get(k)) for k in meta} != meta:
             raise ValueError(f"{out}: --resume with different settings than the first run: {old} vs {meta}")
     out.mkdir(parents=True, exist_ok=True)
@@ -104,7 +109,7 @@ def collect(
         stray.unlink()
     have = {row["episode"] for row in done}
     todo = [
-        (ep, name, ep_seed, out, cameras, image_px, variant, tuple(task_params), dagger)
+        (ep, name, ep_seed, out, cameras, image_px, variant, tuple(task_params), dagger, max_seconds)
         for ep, name, ep_seed in plan
         if ep not in have
     ]
@@ -127,7 +132,7 @@ def collect(
 
 
 def _one_episode(job) -> EpisodeSummary:
-    ep, name, ep_seed, out, cameras, image_px, variant, task_params, dagger = job
+    ep, name, ep_seed, out, cameras, image_px, variant, task_params, dagger, max_seconds = job
     return run_episode(
         name,
         ep,
@@ -138,4 +143,5 @@ def _one_episode(job) -> EpisodeSummary:
         variant=variant,
         task_params=task_params,
         dagger=dagger,
+        max_seconds=max_seconds,
     )
