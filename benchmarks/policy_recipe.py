@@ -1,0 +1,142 @@
+"""The CPU training recipe of docs/policy.md as one resumable command per force source (issue 14).
+
+    python benchmarks/policy_recipe.py --root ROOT --data-only [--workers 2]      # the demonstrations, once
+    python benchmarks/policy_recipe.py --root ROOT --force none|estimated|gt [--rounds 1]
+
+Stages, each skipped when its output is complete (a killed run continues where it stopped):
+1. demonstrations (shared by every variant): `fwbc collect --mix force --episodes 120 --seed 60
+   --image-px 64` into ROOT/data;
+2. base: `fwbc policy train --preset small` 8000 steps, batch 16, EMA 0.999, in memory, the previous
+   base command hidden from the state (recipe 2) → ROOT/FORCE/base;
+3. DAgger round r (1..R): the last checkpoint drives while the scripted operator labels —
+   door with closer 30 episodes (seed 60 + r) and wiping 15 episodes (seed 70 + r) capped at
+   `--wipe-seconds` (a stalled policy would otherwise fill the round with one state) — then 2000
+   steps from the last checkpoint on the demonstrations + every round's folders → ROOT/FORCE/round{r};
+4. closed-loop validation of every checkpoint on validation seeds 33000–33008 (door with closer,
+   wiping; never test seeds) with the variant that uses this force source (`none` → `pi05`,
+   `estimated` → `fwbc`, `gt` → `fwbc_gt`) → ROOT/FORCE/val_{stage}/; a summary table in
+   ROOT/FORCE/recipe.json.
+
+Every variant gets the same data, seeds, steps and round plan. Run variants side by side on
+separate cores (`taskset -c N`, `OMP_NUM_THREADS=1`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from fwbc.cli import main as fwbc
+from fwbc.data.collect import read_manifest
+
+BASE_EPISODES, BASE_SEED, IMAGE_PX = 120, 60, 64
+BASE_STEPS, ROUND_STEPS = 8000, 2000
+STATE_DROP = "base_nom_prev_vx,base_nom_prev_vy,base_nom_prev_wz"
+VALIDATION_SEEDS = "33000-33008"
+VARIANT = {"none": "pi05", "estimated": "fwbc", "gt": "fwbc_gt"}
+
+
+def run(args: list[str]) -> None:
+    print("+ fwbc " + " ".join(args), flush=True)
+    rc = fwbc(args)
+    if rc != 0:
+        raise SystemExit(f"fwbc {args[0]} failed ({rc})")
+
+
+def collected(folder: Path, n: int) -> bool:
+    return len(read_manifest(folder)) >= n and (folder / "lerobot" / "meta" / "info.json").exists()
+
+
+def collect(folder: Path, n: int, args: list[str]) -> None:
+    if not collected(folder, n):
+        run(["collect", *args, "--episodes", str(n), "--image-px", str(IMAGE_PX), "--out", str(folder), "--resume"])
+
+
+def trained_steps(run_dir: Path) -> int:
+    f = run_dir / "last" / "training_state" / "training_step.json"
+    return int(json.loads(f.read_text())["step"]) if f.exists() else 0
+
+
+def train(run_dir: Path, force: str, data: Path, steps: int, extra: list[Path], pretrained: Path | None) -> None:
+    if trained_steps(run_dir) >= steps:
+        return
+    args = ["policy", "train", "--preset", "small", "--force", force, "--data", str(data), "--out", str(run_dir)]
+    args += ["--steps", str(steps), "--batch", "16", "--ema-decay", "0.999", "--in-memory"]
+    args += ["--state-drop", STATE_DROP, "--save-every", "500"]
+    if extra:
+        args += ["--extra-data", *map(str, extra)]
+    if pretrained is not None:
+        args += ["--pretrained", str(pretrained / "last" / "pretrained_model")]
+    if (run_dir / "last").exists():
+        args.append("--resume")
+    run(args)
+
+
+def validate(run_dir: Path, force: str, out: Path) -> dict:
+    variant = VARIANT[force]
+    run(
+        ["bench", "success", "--variants", variant, "--tasks", "door,wipe", "--seeds", VALIDATION_SEEDS]
+        + ["--policies", f"{force}={run_dir / 'last' / 'pretrained_model'}", "--out", str(out)]
+        + ["--no-videos", "--resume", "--quiet"]
+    )
+    rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines() if line.strip()]
+    summary = {}
+    for task in ("door", "wipe"):
+        rs = [r for r in rows if r["task"] == task and r["variant"] == variant]
+        summary[task] = {
+            "n": len(rs),
+            "stage_at_least": [round(sum(r["stage"] >= k for r in rs) / max(len(rs), 1), 3) for k in range(1, 6)],
+            "fell": sum(bool(r.get("fell")) for r in rs),
+        }
+    return summary
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--root", required=True)
+    ap.add_argument("--force", choices=sorted(VARIANT))
+    ap.add_argument("--data-only", action="store_true", help="collect the demonstrations and stop")
+    ap.add_argument("--workers", type=int, default=1, help="collection processes for --data-only")
+    ap.add_argument("--rounds", type=int, default=1, help="DAgger rounds")
+    ap.add_argument("--wipe-seconds", type=float, default=40.0, help="cap of a DAgger wiping episode")
+    ap.add_argument("--no-validation", action="store_true")
+    a = ap.parse_args()
+    root = Path(a.root)
+    data = root / "data"
+    if a.data_only or not collected(data, BASE_EPISODES):
+        collect(data, BASE_EPISODES, ["--mix", "force", "--seed", str(BASE_SEED), "--workers", str(a.workers)])
+    if a.data_only:
+        return
+    if a.force is None:
+        ap.error("--force is required (or --data-only)")
+    home = root / a.force
+    summary: dict = {}
+
+    def stage(name: str) -> None:  # validate each checkpoint as soon as it exists
+        if not a.no_validation:
+            summary[name] = validate(home / name, a.force, home / f"val_{name}")
+            print(name, json.dumps(summary[name]), flush=True)
+            (home / "recipe.json").write_text(
+                json.dumps(
+                    {"force": a.force, "variant": VARIANT[a.force], "seeds": VALIDATION_SEEDS, **summary}, indent=2
+                )
+            )
+
+    train(home / "base", a.force, data, BASE_STEPS, [], None)
+    stage("base")
+    rounds: list[Path] = []
+    prev = home / "base"
+    for r in range(1, a.rounds + 1):
+        door, wipe = home / f"dagger{r}_door", home / f"dagger{r}_wipe"
+        dagger = ["--dagger", str(prev / "last" / "pretrained_model")]
+        collect(door, 30, ["--task", "door", "--seed", str(60 + r), *dagger])
+        collect(wipe, 15, ["--task", "wipe", "--seed", str(70 + r), "--max-seconds", str(a.wipe_seconds), *dagger])
+        rounds += [door, wipe]
+        train(home / f"round{r}", a.force, data, ROUND_STEPS, rounds, prev)
+        stage(f"round{r}")
+        prev = home / f"round{r}"
+
+
+if __name__ == "__main__":
+    main()
