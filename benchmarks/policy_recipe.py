@@ -101,6 +101,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=1, help="DAgger rounds")
     ap.add_argument("--wipe-seconds", type=float, default=40.0, help="cap of a DAgger wiping episode")
     ap.add_argument("--no-validation", action="store_true")
+    ap.add_argument("--validate", default="", help="only these stages, e.g. round1,round2 (default: every stage)")
     a = ap.parse_args()
     root = Path(a.root)
     data = root / "data"
@@ -114,7 +115,7 @@ def main() -> None:
     summary: dict = {}
 
     def stage(name: str) -> None:  # validate each checkpoint as soon as it exists
-        if not a.no_validation:
+        if not a.no_validation and (not a.validate or name in a.validate.split(",")):
             summary[name] = validate(home / name, a.force, home / f"val_{name}")
             print(name, json.dumps(summary[name]), flush=True)
             (home / "recipe.json").write_text(
