@@ -32,6 +32,7 @@ from fwbc.data.collect import read_manifest
 
 BASE_EPISODES, BASE_SEED, IMAGE_PX = 120, 60, 64
 BASE_STEPS, ROUND_STEPS = 8000, 2000
+DAGGER_EPISODES = {"door": 30, "wipe": 15}
 STATE_DROP = "base_nom_prev_vx,base_nom_prev_vy,base_nom_prev_wz"
 VALIDATION_SEEDS = "33000-33008"
 VARIANT = {"none": "pi05", "estimated": "fwbc", "gt": "fwbc_gt"}
@@ -73,10 +74,12 @@ def train(run_dir: Path, force: str, data: Path, steps: int, extra: list[Path], 
     run(args)
 
 
-def validate(run_dir: Path, force: str, out: Path) -> dict:
+def validate(run_dir: Path, force: str, out: Path, smoke: bool = False) -> dict:
     variant = VARIANT[force]
+    seeds = "33000" if smoke else VALIDATION_SEEDS
     run(
-        ["bench", "success", "--variants", variant, "--tasks", "door,wipe", "--seeds", VALIDATION_SEEDS]
+        ["bench", "success", "--variants", variant, "--tasks", "door,wipe", "--seeds", seeds]
+        + (["--max-seconds", "3"] if smoke else [])
         + ["--policies", f"{force}={run_dir / 'last' / 'pretrained_model'}", "--out", str(out)]
         + ["--no-videos", "--resume", "--quiet"]
     )
@@ -101,12 +104,18 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=1, help="DAgger rounds")
     ap.add_argument("--wipe-seconds", type=float, default=40.0, help="cap of a DAgger wiping episode")
     ap.add_argument("--no-validation", action="store_true")
+    ap.add_argument("--smoke", action="store_true", help="every stage at a toy size (checks the pipeline)")
     ap.add_argument("--validate", default="", help="only these stages, e.g. round1,round2 (default: every stage)")
     a = ap.parse_args()
+    global BASE_EPISODES, BASE_STEPS, ROUND_STEPS, DAGGER_EPISODES
+    if a.smoke:
+        BASE_EPISODES, BASE_STEPS, ROUND_STEPS, DAGGER_EPISODES = 6, 3, 2, {"door": 2, "wipe": 2}
+        a.wipe_seconds = 3.0
     root = Path(a.root)
     data = root / "data"
     if a.data_only or not collected(data, BASE_EPISODES):
-        collect(data, BASE_EPISODES, ["--mix", "force", "--seed", str(BASE_SEED), "--workers", str(a.workers)])
+        cap = ["--max-seconds", "3"] if a.smoke else []
+        collect(data, BASE_EPISODES, ["--mix", "force", "--seed", str(BASE_SEED), "--workers", str(a.workers), *cap])
     if a.data_only:
         return
     if a.force is None:
@@ -116,7 +125,7 @@ def main() -> None:
 
     def stage(name: str) -> None:  # validate each checkpoint as soon as it exists
         if not a.no_validation and (not a.validate or name in a.validate.split(",")):
-            summary[name] = validate(home / name, a.force, home / f"val_{name}")
+            summary[name] = validate(home / name, a.force, home / f"val_{name}", a.smoke)
             print(name, json.dumps(summary[name]), flush=True)
             (home / "recipe.json").write_text(
                 json.dumps(
@@ -131,8 +140,13 @@ def main() -> None:
     for r in range(1, a.rounds + 1):
         door, wipe = home / f"dagger{r}_door", home / f"dagger{r}_wipe"
         dagger = ["--dagger", str(prev / "last" / "pretrained_model")]
-        collect(door, 30, ["--task", "door", "--seed", str(60 + r), *dagger])
-        collect(wipe, 15, ["--task", "wipe", "--seed", str(70 + r), "--max-seconds", str(a.wipe_seconds), *dagger])
+        door_cap = ["--max-seconds", "3"] if a.smoke else []
+        collect(door, DAGGER_EPISODES["door"], ["--task", "door", "--seed", str(60 + r), *dagger, *door_cap])
+        collect(
+            wipe,
+            DAGGER_EPISODES["wipe"],
+            ["--task", "wipe", "--seed", str(70 + r), "--max-seconds", str(a.wipe_seconds), *dagger],
+        )
         rounds += [door, wipe]
         train(home / f"round{r}", a.force, data, ROUND_STEPS, rounds, prev)
         stage(f"round{r}")
