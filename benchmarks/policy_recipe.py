@@ -129,7 +129,13 @@ def main() -> None:
             print(name, json.dumps(summary[name]), flush=True)
             (home / "recipe.json").write_text(
                 json.dumps(
-                    {"force": a.force, "variant": VARIANT[a.force], "seeds": VALIDATION_SEEDS, **summary}, indent=2
+                    {
+                        "force": a.force,
+                        "variant": VARIANT[a.force],
+                        "seeds": "33000" if a.smoke else VALIDATION_SEEDS,
+                        **summary,
+                    },
+                    indent=2,
                 )
             )
 
