@@ -2,7 +2,10 @@
 compensation on), beside the same seeds without the fault: upright %, the largest per-tick step of
 the executed base command and of the compensation residual (slew limit 0.0025 / 0.0025 / 0.005 per
 tick), max |residual|, stage reached vs no fault, and log completeness (a row for every tick).
-Per-trial JSONL in OUT (resumable). The issue asks for 20 seeds per fault and task: `--seeds 20`."""
+Per-trial JSONL in OUT (resumable). The issue asks for 20 seeds per fault and task: `--seeds 20`.
+By default a query's latency is its measured wall time, so a rerun of a trial is not bit-identical;
+`--latency-ms X` fixes it and makes every trial reproducible (a fall can then be replayed and
+compared tick by tick with the same seed without the fault)."""
 
 from __future__ import annotations
 
@@ -26,10 +29,18 @@ SLEW = np.array(ShaperConfig().slew_per_s) * CONTROL_DT_S
 SEED0 = 6000
 
 
-def trial(policy, task, seed, fault, seconds):
+def trial(policy, task, seed, fault, seconds, latency_ms=None):
     with tempfile.TemporaryDirectory() as tmp:
         r = rollout(
-            "tiny_estimated", task, seed, tmp, compensation="on", max_seconds=seconds, faults=fault, infer=policy
+            "tiny_estimated",
+            task,
+            seed,
+            tmp,
+            compensation="on",
+            max_seconds=seconds,
+            faults=fault,
+            infer=policy,
+            latency_ms=latency_ms,
         )
         st = read_stream(r["stream"])
     n_ticks = int(round(r["sim_s"] * 200))
@@ -57,6 +68,7 @@ def main() -> None:
     ap.add_argument("--faults", default=",".join(FAULTS))
     ap.add_argument("--seconds", type=float, default=12.0, help="episode length (the faults fall in 2–6 s)")
     ap.add_argument("--out", default="fwbc_out/faults")
+    ap.add_argument("--latency-ms", type=float, default=None, help="fixed query latency (reproducible trials)")
     a = ap.parse_args()
     torch.set_num_threads(1)
     out = Path(a.out)
@@ -69,7 +81,7 @@ def main() -> None:
                 key = (task, SEED0 + i, fault or "none")
                 if key in done:
                     continue
-                r = trial(policy, task, SEED0 + i, fault, a.seconds)
+                r = trial(policy, task, SEED0 + i, fault, a.seconds, a.latency_ms)
                 log.append(r)
                 print(json.dumps(r), flush=True)
     rows = [
