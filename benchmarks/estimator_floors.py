@@ -26,23 +26,19 @@ from pathlib import Path
 
 import numpy as np
 
-from fwbc.cli import main as fwbc
 from fwbc.data.collect import list_episodes
 from fwbc.data.stream import read_stream
 from fwbc.estimation.features import accel_estimate, nominal_torque
 from fwbc.estimation.metrics import ForceAdapter, episode_metrics
+from fwbc.runtime.collect import collect
 from fwbc.sim.config import SimConfig
 
 EXCITE_SEED, CALIB_SEED = 11, 13
 
 
 def record(task: str, n: int, seed: int, out: Path) -> list[Path]:
-    rc = fwbc(
-        ["collect", "--task", task, "--episodes", str(n), "--seed", str(seed), "--out", str(out)]
-        + ["--no-cameras", "--no-lerobot", "--resume"]
-    )
-    if rc != 0:
-        raise SystemExit(f"collect {task} failed ({rc})")
+    """n recordings without cameras (kept: a rerun reuses them), their stream paths."""
+    collect(out, task=task, episodes=n, seed=seed, cameras=False, export=False, resume=True)
     return [p for p, _ in list_episodes(out)][:n]
 
 

@@ -20,13 +20,13 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from fwbc.cli import main as fwbc
 from fwbc.data.checkpoint import shipped
 from fwbc.data.collect import list_episodes
 from fwbc.data.stream import read_stream
 from fwbc.estimation.features import free_motion_mask
 from fwbc.estimation.hsr_force import HSRForce, fit_gate
 from fwbc.estimation.metrics import ForceAdapter, aggregate, episode_metrics
+from fwbc.runtime.collect import collect
 
 FIT = {"excite": 31600, "touch": 31601}
 EVAL = {"touch": 31602, "excite": 31603, "door": 31604, "calib": 31605}
@@ -41,12 +41,8 @@ COLUMNS = (
 
 
 def record(task: str, n: int, seed: int, out: Path) -> list[Path]:
-    rc = fwbc(
-        ["collect", "--task", task, "--episodes", str(n), "--seed", str(seed), "--out", str(out)]
-        + ["--no-cameras", "--no-lerobot", "--resume"]
-    )
-    if rc != 0:
-        raise SystemExit(f"collect {task} failed ({rc})")
+    """n recordings without cameras (kept: a rerun reuses them), their stream paths."""
+    collect(out, task=task, episodes=n, seed=seed, cameras=False, export=False, resume=True)
     return [p for p, _ in list_episodes(out)][:n]
 
 
