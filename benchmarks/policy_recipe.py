@@ -8,6 +8,8 @@ Stages, each skipped when its output is complete (a killed run continues where i
    --image-px 64` into ROOT/data;
 2. base: `fwbc policy train --preset small` 8000 steps, batch 16, EMA 0.999, in memory, the previous
    base command hidden from the state (recipe 2) → ROOT/FORCE/base;
+   (`--base small_FORCE_base` starts from the shipped base checkpoint instead: the same weights this
+   stage gave, `docs/policy.md`);
 3. DAgger round r (1..R): the last checkpoint drives while the scripted operator labels —
    door with closer 30 episodes (seed 60 + r) and wiping 15 episodes (seed 70 + r) capped at
    `--wipe-seconds` (a stalled policy would otherwise fill the round with one state) — then 2000
@@ -28,6 +30,7 @@ import json
 from pathlib import Path
 
 from fwbc.cli import main as fwbc
+from fwbc.data.checkpoint import SHIPPED, shipped
 from fwbc.data.collect import read_manifest
 
 BASE_EPISODES, BASE_SEED, IMAGE_PX = 120, 60, 64
@@ -68,10 +71,15 @@ def train(run_dir: Path, force: str, data: Path, steps: int, extra: list[Path], 
     if extra:
         args += ["--extra-data", *map(str, extra)]
     if pretrained is not None:
-        args += ["--pretrained", str(pretrained / "last" / "pretrained_model")]
+        args += ["--pretrained", str(pretrained)]
     if (run_dir / "last").exists():
         args.append("--resume")
     run(args)
+
+
+def weights(stage: Path) -> Path:
+    """A stage's checkpoint: its run's last weights, or a shipped checkpoint's folder as it is."""
+    return stage if (stage / "model.safetensors").exists() else stage / "last" / "pretrained_model"
 
 
 def validate(run_dir: Path, force: str, out: Path, smoke: bool = False) -> dict:
@@ -80,7 +88,7 @@ def validate(run_dir: Path, force: str, out: Path, smoke: bool = False) -> dict:
     run(
         ["bench", "success", "--variants", variant, "--tasks", "door,wipe", "--seeds", seeds]
         + (["--max-seconds", "3"] if smoke else [])
-        + ["--policies", f"{force}={run_dir / 'last' / 'pretrained_model'}", "--out", str(out)]
+        + ["--policies", f"{force}={weights(run_dir)}", "--out", str(out)]
         + ["--no-videos", "--resume", "--quiet"]
     )
     rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines() if line.strip()]
@@ -104,6 +112,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=1, help="DAgger rounds")
     ap.add_argument("--wipe-seconds", type=float, default=40.0, help="cap of a DAgger wiping episode")
     ap.add_argument("--no-validation", action="store_true")
+    ap.add_argument("--base", default="", help="start the rounds from this checkpoint (shipped name or folder)")
     ap.add_argument("--smoke", action="store_true", help="every stage at a toy size (checks the pipeline)")
     ap.add_argument("--validate", default="", help="only these stages, e.g. round1,round2 (default: every stage)")
     a = ap.parse_args()
@@ -139,13 +148,16 @@ def main() -> None:
                 )
             )
 
-    train(home / "base", a.force, data, BASE_STEPS, [], None)
-    stage("base")
     rounds: list[Path] = []
-    prev = home / "base"
+    if a.base:  # a shipped base (e.g. small_estimated_base) instead of training one
+        prev = shipped(a.base) if a.base in SHIPPED else Path(a.base)
+    else:
+        train(home / "base", a.force, data, BASE_STEPS, [], None)
+        stage("base")
+        prev = home / "base"
     for r in range(1, a.rounds + 1):
         door, wipe = home / f"dagger{r}_door", home / f"dagger{r}_wipe"
-        dagger = ["--dagger", str(prev / "last" / "pretrained_model")]
+        dagger = ["--dagger", str(weights(prev))]
         door_cap = ["--max-seconds", "3"] if a.smoke else []
         collect(door, DAGGER_EPISODES["door"], ["--task", "door", "--seed", str(60 + r), *dagger, *door_cap])
         collect(
@@ -154,7 +166,7 @@ def main() -> None:
             ["--task", "wipe", "--seed", str(70 + r), "--max-seconds", str(a.wipe_seconds), *dagger],
         )
         rounds += [door, wipe]
-        train(home / f"round{r}", a.force, data, ROUND_STEPS, rounds, prev)
+        train(home / f"round{r}", a.force, data, ROUND_STEPS, rounds, weights(prev))
         stage(f"round{r}")
         prev = home / f"round{r}"
 

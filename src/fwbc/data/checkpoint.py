@@ -40,6 +40,10 @@ SHIPPED: dict[str, Path] = {
     "tiny_none": _PACKAGE / "policy" / "checkpoints" / "tiny_none",
     "tiny_estimated": _PACKAGE / "policy" / "checkpoints" / "tiny_estimated",
     "tiny_gt": _PACKAGE / "policy" / "checkpoints" / "tiny_gt",
+    # the CPU recipe's base checkpoints (benchmarks/policy_recipe.py stage 2): DAgger starting
+    # points, not competent policies (docs/policy.md)
+    "small_none_base": _PACKAGE / "policy" / "checkpoints" / "small_none_base",
+    "small_estimated_base": _PACKAGE / "policy" / "checkpoints" / "small_estimated_base",
 }
 
 
