@@ -44,6 +44,8 @@ SHIPPED: dict[str, Path] = {
     # points, not competent policies (docs/policy.md)
     "small_none_base": _PACKAGE / "policy" / "checkpoints" / "small_none_base",
     "small_estimated_base": _PACKAGE / "policy" / "checkpoints" / "small_estimated_base",
+    "small_none_round1": _PACKAGE / "policy" / "checkpoints" / "small_none_round1",
+    "small_estimated_round1": _PACKAGE / "policy" / "checkpoints" / "small_estimated_round1",
 }
 
 
