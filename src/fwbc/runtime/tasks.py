@@ -89,7 +89,7 @@ def _sensor_value(o: Override, current):
     v = current * o.value if o.scale else o.value
     if not lo <= v <= hi:
         raise ValueError(f"{o.name} = {v:g} {unit} is outside its limits [{lo:g}, {hi:g}]")
-    if isinstance(current, int) or name.endswith(("_ticks", "_ticks_max", "_per_rev")):
+    if name.endswith(("_ticks", "_ticks_max", "_per_rev")):  # the integer settings
         if abs(v - round(v)) > 1e-9:
             raise ValueError(f"{o.name} = {v:g}: must be a whole number of {unit}")
         return int(round(v))
