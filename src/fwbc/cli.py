@@ -201,6 +201,7 @@ def _bench_success(args: argparse.Namespace) -> int:
         videos=not args.no_videos,
         max_seconds=args.max_seconds,
         task_params=_task_params(args),
+        inference={"n_action_steps": args.n_action_steps, "noise_scale": args.noise_scale, "rtc": args.rtc or None},
         progress=not args.quiet,
     )
     print((Path(args.out) / "table.md").read_text())
@@ -524,6 +525,9 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument("--resume", action="store_true", help="continue the trials already in OUT/trials.jsonl")
     bs.add_argument("--no-videos", action="store_true")
     bs.add_argument("--max-seconds", type=float, default=None, help="shorter time limit (smoke runs; policy rows)")
+    bs.add_argument("--n-action-steps", type=int, default=None, help="actions executed per chunk, every policy row")
+    bs.add_argument("--noise-scale", type=float, default=None, help="flow-matching noise scale (0 = deterministic)")
+    bs.add_argument("--rtc", action="store_true", help="real-time chunking for every policy row")
     _task_param_arg(bs)
     bs.add_argument("--quiet", action="store_true")
     bs.set_defaults(func=_bench_success)

@@ -12,8 +12,8 @@ from fwbc.eval import success_bench as sb
 def _fake(stage_of):
     calls = []
 
-    def trial(variant, task, seed, policies, video, max_seconds, task_params):
-        calls.append((variant, task, seed))
+    def trial(variant, task, seed, policies, video, max_seconds, task_params, inference):
+        calls.append((variant, task, seed, inference))
         stage = stage_of(variant, task, seed)
         return {
             "variant": variant,
@@ -59,6 +59,15 @@ def test_bench_resumes_refuses_other_settings_and_reports(tmp_path):
     assert len(calls) == 18 and len(rows) == 18  # the finished trials were not run again
     with pytest.raises(ValueError, match="not"):
         sb.run_bench(*args, [1], out, trial=trial, videos=False, progress=False, max_seconds=5.0)
+    # execution settings reach every trial, are kept in bench.json, and another value is refused
+    det = {"noise_scale": 0.0, "n_action_steps": 4}
+    sb.run_bench(["pi05"], ["door"], [1], tmp_path / "det", trial=trial, videos=False, progress=False, inference=det)
+    assert calls[-1][3] == det
+    assert json.loads((tmp_path / "det" / "bench.json").read_text())["inference"] == det
+    with pytest.raises(ValueError, match="not"):
+        sb.run_bench(["pi05"], ["door"], [2], tmp_path / "det", trial=trial, videos=False, progress=False)
+    with pytest.raises(ValueError, match="unknown inference settings"):
+        sb.run_bench(["pi05"], ["door"], [1], tmp_path / "x", trial=trial, progress=False, inference={"temp": 1})
 
     rep = json.loads((out / "summary.json").read_text())
     door = rep["cells"]["pi05/door"]

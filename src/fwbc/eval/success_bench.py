@@ -36,6 +36,8 @@ from fwbc.sim.tasks.base import N_STAGES
 
 # force source → the policy checkpoint (shipped name or folder) used for it
 POLICIES: dict[str, str] = {"none": "tiny_none", "estimated": "tiny_estimated", "gt": "tiny_gt"}
+# the policy's execution settings a bench may fix for every policy variant (rollout's keywords)
+INFERENCE_SETTINGS = ("n_action_steps", "noise_scale", "rtc")
 HOLD_KI_PER_S = 4.0  # the odometry hold's integral gain (the operator bench's `hold` row)
 
 VARIANTS: dict[str, dict] = {
@@ -87,9 +89,12 @@ def run_trial(
     video: str | None = None,
     max_seconds: float | None = None,
     task_params: tuple[str, ...] = (),
+    inference: dict | None = None,
 ) -> dict:
     """One closed-loop trial → its record (stage reached, per-stage flags, fell, metrics).
-    `max_seconds` shortens the task's time limit (smoke runs); None keeps it."""
+    `max_seconds` shortens the task's time limit (smoke runs); None keeps it. `inference`: the
+    policy's execution settings (`n_action_steps`, `noise_scale`, `rtc`; `fwbc.runtime.episode.rollout`),
+    the same for every policy variant; None keeps each checkpoint's own."""
     from fwbc.control.wbc import WBCConfig
     from fwbc.runtime.episode import rollout
 
@@ -105,6 +110,7 @@ def run_trial(
         rec = operator_trial(spec["operator"], "wipe_ood" if stains == "ood" else task, seed, task_params)
         rec.update(variant=variant, task=task, policy="scripted operator")
         return rec
+    inference = _check_inference(inference)
     policy = (policies or POLICIES)[spec["force"]]
     subscribers = []
     if video:
@@ -131,6 +137,7 @@ def run_trial(
             max_seconds=max_seconds,
             task_params=tuple(task_params),
             estimator_factory=factory,
+            **inference,
         )
     stage = int(r["stage"])
     return {
@@ -151,6 +158,13 @@ def run_trial(
     }
 
 
+def _check_inference(inference: dict | None) -> dict:
+    inference = {k: v for k, v in (inference or {}).items() if v is not None}
+    if unknown := set(inference) - set(INFERENCE_SETTINGS):
+        raise ValueError(f"unknown inference settings {sorted(unknown)}; valid: {', '.join(INFERENCE_SETTINGS)}")
+    return inference
+
+
 def _trial_job(job: tuple) -> dict:
     return run_trial(*job)
 
@@ -167,6 +181,7 @@ def run_bench(
     videos: bool = True,
     max_seconds: float | None = None,
     task_params: tuple[str, ...] = (),
+    inference: dict | None = None,
     progress: bool = True,
     trial: Callable | None = None,
 ) -> list[dict]:
@@ -183,6 +198,9 @@ def run_bench(
     out.mkdir(parents=True, exist_ok=True)
     task_params = tuple(task_params)
     settings = {"policies": policies, "max_seconds": max_seconds, "task_params": list(task_params)}
+    inference = _check_inference(inference)
+    if inference:  # only when set, so that folders written before the key continue
+        settings["inference"] = dict(inference)
     meta = out / "bench.json"
     if meta.exists() and (old := json.loads(meta.read_text())) != settings:
         raise ValueError(f"{out}: its trials were run with {old}, not {settings}: use another --out")
@@ -194,7 +212,7 @@ def run_bench(
         (out / "videos").mkdir(exist_ok=True)
         vid = {(v, t, seeds[0]): str(out / "videos" / f"{v}_{t}_{seeds[0]}.mp4") for v in variants for t in tasks}
         vid = {k: p for k, p in vid.items() if not VARIANTS[k[0]].get("operator")}
-    jobs = [(v, t, s, policies, vid.get((v, t, s)), max_seconds, task_params) for v, t, s in todo]
+    jobs = [(v, t, s, policies, vid.get((v, t, s)), max_seconds, task_params, inference) for v, t, s in todo]
     if trial is not None:  # a caller's trial function (tests), run in-process
         stream = (trial(*job) for job in jobs)
     else:  # processes, Ray tasks or this process (fwbc.data.pool)
