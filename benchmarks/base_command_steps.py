@@ -1,7 +1,7 @@
 """The largest per-tick change of the base command in recorded episodes, against the WBC's base
 acceleration limit (`WBCConfig.base_accel_limit` × 5 ms): a limit above every demonstration's steps
 leaves the demonstrations unchanged. Reads the 200 Hz streams of `fwbc collect` folders:
-python benchmarks/base_command_steps.py DIR [DIR ...]"""
+python benchmarks/base_command_steps.py DIR [DIR ...] [--json docs/runtime/base_command_steps.json]"""
 
 from __future__ import annotations
 
@@ -13,12 +13,14 @@ from tqdm import tqdm
 
 from fwbc.control.wbc import WBCConfig
 from fwbc.data.stream import read_stream
+from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.robot.interface import CONTROL_DT_S
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("dirs", nargs="+")
+    add_json_arg(ap, "docs/runtime/base_command_steps.json")
     a = ap.parse_args()
     paths = sorted(p for d in a.dirs for p in Path(d).rglob("stream/ep_*.parquet"))
     if not paths:
@@ -34,6 +36,8 @@ def main() -> None:
         print(f"  max |Δ {k}|: {np.round(v, 4).tolist()}  = {np.round(v / CONTROL_DT_S, 2).tolist()} per s")
     ratio = np.round(worst["base_cmd_exec"] / limit, 2).tolist()
     print(f"  WBC limit:          {np.round(limit, 4).tolist()}  ratio of the worst step: {ratio}")
+    figs = {"episodes": len(paths), "wbc_limit_per_tick": limit, "worst_exec_step_over_limit": ratio}
+    write_figures(a.json, figs | {f"max_step_per_tick_{k}": v for k, v in worst.items()})
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """Push scenario (−50 N at the closed hand for 4 s, as a door closer pushes back) with the whole-body
 compensation off, on (HSR-Force estimates → generator → shaper) and gt (true load): base drift and
 body tilt side by side, and a plot. Target (issue 6): drift reduced by ≥ 50 % with `on`.
-Also the chain's per-tick cost (target median ≤ 50 µs for generator + shaper)."""
+Also the chain's per-tick cost (target median ≤ 50 µs for generator + shaper).
+Run: python benchmarks/compensation_push.py [--seeds 3] [--json docs/compensation/push.json]"""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from fwbc.compensation.chain import CompensationChain
 from fwbc.compensation.generator import generator_inputs
 from fwbc.control.wbc import roll_pitch_from_quat_wxyz
 from fwbc.data.stream import read_stream
+from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.runtime.record import record
 
 
@@ -37,6 +39,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--push-n", type=float, default=-50.0)
     ap.add_argument("--plot", default="fwbc_out/compensation_push.png")
+    add_json_arg(ap, "docs/compensation/push.json")
     a = ap.parse_args()
     res = {m: [] for m in ("off", "on", "gt")}
     streams = {}
@@ -48,8 +51,15 @@ def main() -> None:
                 streams.setdefault(m, st)
     print(f"push {a.push_n:+.0f} N at E for 4 s, {a.seeds} seeds (mean):")
     off = np.mean([d for d, _ in res["off"]])
+    figs = {"push_n": a.push_n, "seeds": a.seeds}
     for m, v in res.items():
         d, t = np.mean([x for x, _ in v]), np.mean([y for _, y in v])
+        figs[m] = {
+            "base_drift_cm_per_seed": [100 * x for x, _ in v],
+            "base_drift_cm": 100 * d,
+            "max_pitch_change_deg": t,
+        }
+        figs[m]["drift_reduction_vs_off"] = 1 - d / off
         print(
             f"  compensation {m:<4} base drift {100 * d:6.2f} cm   max pitch change {t:5.2f} deg"
             f"   drift vs off {100 * (1 - d / off):+5.0f} %"
@@ -77,6 +87,9 @@ def main() -> None:
         f"target <= 50 µs;  whole chain without the estimator (descriptor, DLS projection, posture, generator, "
         f"shaper) median {med(full):.0f} µs (p99 {p99(full):.0f})"
     )
+    figs["generator_shaper_us"] = {"median": med(gen_shaper), "p99": p99(gen_shaper)}
+    figs["chain_without_estimator_us"] = {"median": med(full), "p99": p99(full)}
+    write_figures(a.json, figs)
     _plot(streams, a.plot)
 
 

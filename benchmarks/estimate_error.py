@@ -20,6 +20,7 @@ from fwbc.data.checkpoint import shipped  # noqa: E402
 from fwbc.data.collect import list_episodes  # noqa: E402
 from fwbc.data.stream import read_stream  # noqa: E402
 from fwbc.estimation.hsr_force import HSRForce  # noqa: E402
+from fwbc.eval.report import add_json_arg, write_figures  # noqa: E402
 
 SEED = 32100  # validation seeds (31000–33999): never test seeds
 
@@ -28,7 +29,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--episodes", type=int, default=6, help="per task")
     ap.add_argument("--root", default="fwbc_out/estimate_error")
-    ap.add_argument("--json", default=None)
+    add_json_arg(ap, "docs/benchmark/estimate_error.json")
     a = ap.parse_args()
     est = HSRForce.load(shipped("hsr_force"))
     out = {}
@@ -62,8 +63,7 @@ def main() -> None:
     e_rho = np.mean([out[t]["lag1_autocorrelation"] for t in out], axis=0)
     out["both"] = {"error_sd_nm": np.round(e_sd, 4).tolist(), "lag1_autocorrelation": np.round(e_rho, 4).tolist()}
     print("both", json.dumps(out["both"]))
-    if a.json:
-        Path(a.json).write_text(json.dumps(out, indent=1) + "\n")
+    write_figures(a.json, out)
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ from fwbc.data.collect import list_episodes
 from fwbc.data.stream import read_stream
 from fwbc.estimation.features import accel_estimate, nominal_torque
 from fwbc.estimation.metrics import ForceAdapter, episode_metrics
+from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.runtime.collect import collect
 from fwbc.sim.config import SimConfig
 
@@ -83,13 +84,12 @@ def main() -> None:
     ap.add_argument("--root", default="fwbc_out/floors")
     ap.add_argument("--calib", type=int, default=10, help="calibration recordings (training seed 13)")
     ap.add_argument("--draws", type=int, default=10, help="offset draws per calibration recording")
-    ap.add_argument("--json", default=None)
+    add_json_arg(ap, "docs/estimator/floors.json")
     a = ap.parse_args()
     root = Path(a.root)
     excite = record("excite", 1, EXCITE_SEED, root / "excite")
     calib = record("calib", a.calib, CALIB_SEED, root / "calib")
     res = {
-        "command": "python benchmarks/estimator_floors.py " + f"--calib {a.calib} --draws {a.draws}",
         "prior_per_joint_mae_nm": {
             "recording": f"excite seed {EXCITE_SEED} episode 0",
             **prior_mae(read_stream(excite[0])),
@@ -97,8 +97,7 @@ def main() -> None:
         "offset_floor": offset_floor(calib, a.draws, SimConfig().motor.arm_tau_offset_sd_nm),
     }
     print(json.dumps(res, indent=2))
-    if a.json:
-        Path(a.json).write_text(json.dumps(res, indent=2) + "\n")
+    write_figures(a.json, res)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
-import json
 from pathlib import Path
 
 from tqdm import tqdm
@@ -26,6 +25,7 @@ from fwbc.data.stream import read_stream
 from fwbc.estimation.features import free_motion_mask
 from fwbc.estimation.hsr_force import HSRForce, fit_gate
 from fwbc.estimation.metrics import ForceAdapter, aggregate, episode_metrics
+from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.runtime.collect import collect
 
 FIT = {"excite": 31600, "touch": 31601}
@@ -50,7 +50,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--root", default="fwbc_out/gate_sweep")
     ap.add_argument("--episodes", type=int, default=8, help="per kind (door: half)")
-    ap.add_argument("--json", default=None)
+    add_json_arg(ap, "docs/estimator/gate_sweep.json")
     a = ap.parse_args()
     root = Path(a.root)
     n = {"door": max(1, a.episodes // 2)}
@@ -90,13 +90,12 @@ def main() -> None:
     print(table)
     if a.json:
         res = {
-            "command": f"python benchmarks/gate_sweep.py --episodes {a.episodes}",
             "fit_seeds": FIT,
             "eval_seeds": EVAL,
             "eval_episodes": {k: len(v) for k, v in eval_paths.items()},
             "rows": rows,
         }
-        Path(a.json).write_text(json.dumps(res, indent=2) + "\n")
+        write_figures(a.json, res)
         Path(a.json).with_suffix(".md").write_text(table + "\n")
 
 

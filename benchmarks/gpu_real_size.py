@@ -21,6 +21,8 @@ import time
 import torch
 from torch import nn
 
+from fwbc.eval.report import add_json_arg, write_figures
+
 logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
 
 
@@ -75,6 +77,7 @@ def main() -> None:
     ap.add_argument("--queries", type=int, default=20)
     ap.add_argument("--no-grad-ckpt", action="store_true")
     ap.add_argument("--dry-run", action="store_true", help="tiny size on the CPU, to check the script")
+    add_json_arg(ap, "docs/policy/gpu_real_size.json")
     args = ap.parse_args()
     if not args.dry_run and not torch.cuda.is_available():
         raise SystemExit("needs a CUDA GPU (or --dry-run)")
@@ -144,6 +147,7 @@ def main() -> None:
     res["force_overhead_pct"] = round(100 * (res["chunk_ms_median_pi05_force"] / res["chunk_ms_median_pi05"] - 1), 2)
     res["infer_peak_mem_gib"] = round(torch.cuda.max_memory_allocated() / 2**30, 1) if dev == "cuda" else None
     print(json.dumps(res, indent=2))
+    write_figures(args.json, res)
 
 
 if __name__ == "__main__":

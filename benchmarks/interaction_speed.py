@@ -4,16 +4,19 @@ Per 200 Hz tick: descriptor + buffer append + wrench projection (Pinocchio Jacob
 re-expression in B). Target: median ≤ 50 µs on one core.
 Per policy query at π0.5 size (B = 1, H = 50, width 1024): history_at + force tokens + fused output
 projection, beside the plain `nn.Linear` output projection in the same run.
+Run: python benchmarks/interaction_speed.py [--json docs/interaction/interaction_speed.json]
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 
 import numpy as np
 import torch
 
+from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.interaction import ContactDescriptor, InteractionBuffer, WrenchProjector
 from fwbc.interaction.fusion import ForceFusedOutProj, ForceTokenConfig
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
@@ -71,6 +74,9 @@ def per_query_ms(n: int = 50) -> tuple[list[float], ...]:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser()
+    add_json_arg(ap, "docs/interaction/interaction_speed.json")
+    a = ap.parse_args()
     torch.set_num_threads(1)
     r = per_tick_us()
     print("per 200 Hz tick (µs, one core, 5000 ticks):  median   p99")
@@ -86,6 +92,15 @@ def main() -> None:
     print(f"  fused projection, each further step (tokens cached)     {med(step):7.3f}")
     total = med(hist) + med(tokens) + 9 * med(step) - 10 * med(plain)
     print(f"  added by the force path over a 10-step chunk            {total:7.3f}")
+    figs = {f"per_tick_{k}_us": {"median": statistics.median(v), "p99": np.percentile(v, 99)} for k, v in r.items()}
+    figs |= {
+        "per_query_plain_out_proj_ms": med(plain),
+        "per_query_history_ms": med(hist),
+        "per_query_fused_first_step_ms": med(tokens),
+        "per_query_fused_further_step_ms": med(step),
+        "per_chunk_added_by_force_path_ms": total,
+    }
+    write_figures(a.json, figs)
 
 
 if __name__ == "__main__":

@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import logging
 import statistics
 import time
 
 import torch
 from torch import nn
+
+from fwbc.eval.report import add_json_arg, write_figures
 
 logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
 
@@ -65,7 +66,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--instrument", action="store_true", help="also time the force path's pieces alone")
-    ap.add_argument("--json", default=None)
+    add_json_arg(ap, "docs/policy/latency.json")
     args = ap.parse_args()
     from lerobot.policies.pi05.modeling_pi05 import PI05Policy
 
@@ -108,10 +109,7 @@ def main() -> None:
         pieces["plain_chunk_per_euler_step"] = round(med["pi05"] / cfg.num_inference_steps, 4)
         for k, v in pieces.items():
             print(f"  {k:28s} {v:.4f} ms")
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(res, f, indent=2)
-            f.write("\n")
+    write_figures(args.json, res)
 
 
 def _median_ms(f, n: int) -> float:

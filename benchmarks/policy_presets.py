@@ -2,7 +2,7 @@
 (flow-matching forward + backward + AdamW, batch 16) and one chunk inference (batch 1, 10 Euler
 steps), on one thread, every preset measured interleaved in the same process.
 
-Run: python benchmarks/policy_presets.py [--steps 20] [--threads 1]
+Run: python benchmarks/policy_presets.py [--steps 20] [--threads 1] [--json docs/policy/presets.json]
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ import statistics
 import time
 
 import torch
+
+from fwbc.eval.report import add_json_arg, write_figures
 
 logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
 CAMERAS = ("base", "hand", "third")
@@ -70,6 +72,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--threads", type=int, default=1)
+    add_json_arg(ap, "docs/policy/presets.json")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     presets = {p: build(p, args.batch) for p in ("tiny", "small")}
@@ -89,13 +92,18 @@ def main() -> None:
             t_inf[p].append(time.perf_counter() - t0)
     print(f"{args.threads} thread(s), batch {args.batch}, {args.steps} steps each, interleaved")
     base = statistics.median(t_step["tiny"])
+    figs = {"threads": args.threads, "batch": args.batch, "steps": args.steps}
     for p, (cfg, n, _, _) in presets.items():
         s = statistics.median(t_step[p])
+        figs[p] = {"parameters": n, "image_px": cfg.image_resolution[0], "train_step_ms": 1e3 * s}
+        figs[p] |= {"steps_per_cpu_hour": 3600 / s, "chunk_inference_ms": 1e3 * statistics.median(t_inf[p])}
         print(
             f"  {p:5s} {n / 1e6:5.2f} M parameters, {cfg.image_resolution[0]} px: train step {s * 1e3:7.1f} ms "
             f"({1 / s:5.2f} steps/s, ×{s / base:.2f} tiny; {3600 / s:,.0f} steps per CPU-hour), "
             f"chunk inference {statistics.median(t_inf[p]) * 1e3:6.1f} ms"
         )
+
+    write_figures(args.json, figs)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ on recorded observations):
   against the operator's per-frame motion (recorded actions). Target ≤ 2× the operator's.
 The checkpoint's own noise scale is used unless --noise-scale is given.
 
-Run: python benchmarks/policy_smoothness.py --policy RUN --data DATA [--frames 12] [--draws 20]
+Run: python benchmarks/policy_smoothness.py --policy RUN --data DATA [--frames 12] [--draws 20] [--json F]
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ import logging
 
 import numpy as np
 import torch
+
+from fwbc.eval.report import add_json_arg, write_figures
 
 logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
 
@@ -30,6 +32,7 @@ def main() -> None:
     ap.add_argument("--draws", type=int, default=20)
     ap.add_argument("--episodes", type=int, default=4, help="held-out episodes for the chunk-boundary jump")
     ap.add_argument("--noise-scale", type=float, default=None)
+    add_json_arg(ap, "docs/policy/smoothness_RUN.json")
     a = ap.parse_args()
     from fwbc.policy.data import PolicyDataset, split_episodes
     from fwbc.policy.train import load_policy
@@ -87,6 +90,14 @@ def main() -> None:
         f"  chunk-boundary jump of the arm target: {np.mean(jumps):.3f} rad summed over 6 joints "
         f"(operator per frame {op_motion:.3f}; ratio {np.mean(jumps) / op_motion:.1f}×, target ≤ 2×)"
     )
+
+    figs = {"policy": a.policy, "noise_scale": scale, "frames": a.frames, "draws": a.draws, "episodes": a.episodes}
+    figs |= {
+        "hand_scatter_cm": 1e2 * np.mean(scatter),
+        "chunk_jump_rad": np.mean(jumps),
+        "operator_per_frame_rad": op_motion,
+    }
+    write_figures(a.json, figs | {"jump_over_operator": np.mean(jumps) / op_motion})
 
 
 if __name__ == "__main__":

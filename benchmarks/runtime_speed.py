@@ -4,7 +4,8 @@ the door task with three cameras, as a multiple of real time, with a per-part br
 beside bare `mj_step` of the same scene, in the same run.
 
 Targets (issue 12): closed loop ≥ 1.0× real time on one core; the chain median ≤ 250 µs, p99 ≤ 1 ms.
-Run on one core: `taskset -c 0 python benchmarks/runtime_speed.py` (torch is pinned to 1 thread).
+Run on one core: `taskset -c 0 python benchmarks/runtime_speed.py [--json docs/runtime/runtime_speed.json]`
+(torch is pinned to 1 thread).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import mujoco
 import numpy as np
 import torch
 
+from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.runtime.episode import rollout, start_task
 
 
@@ -35,6 +37,7 @@ def main() -> None:
     ap.add_argument("--task", default="door")
     ap.add_argument("--seed", type=int, default=9101)
     ap.add_argument("--policy", default="tiny_estimated")
+    add_json_arg(ap, "docs/runtime/runtime_speed.json")
     a = ap.parse_args()
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
@@ -64,6 +67,15 @@ def main() -> None:
         f"policy: {res['query']['n']} queries, wall median {res['query']['wall_ms_median']} ms, "
         f"p95 {res['query']['wall_ms_p95']} ms"
     )
+    figs = {"policy": a.policy, "task": a.task, "sim_s": res["sim_s"], "x_real_time": res["sim_s"] / res["wall_s"]}
+    figs["parts_mean_us_per_tick"] = {k: 1e6 * v.mean() for k, v in tm.items()}
+    figs["chain_us"] = {
+        "median": 1e6 * np.median(chain),
+        "p99": 1e6 * np.percentile(chain, 99),
+        "max": 1e6 * chain.max(),
+    }
+    figs |= {"bare_mj_step_us_per_tick_before_after": [mj_us, mj_us_after], "query": res["query"]}
+    write_figures(a.json, figs)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Round trip of one policy query over loopback (openpi-client → `fwbc serve` → the tiny policy) against
 the local call of the same policy on the same request, interleaved in one process.
-Target (issue 16): overhead ≤ 5 ms per request at the tiny size. One core: `taskset -c 0 python …`."""
+Target (issue 16): overhead ≤ 5 ms per request at the tiny size. One core: `taskset -c 0 python …`
+[--json docs/serving/serve_latency.json]."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import time
 import numpy as np
 import torch
 
+from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.runtime.actors import LocalPolicy
 from fwbc.runtime.observation import PolicyObservation
 from fwbc.runtime.serve import PolicyServer, RemotePolicy, ServeConfig, parse_observation, request_from_observation
@@ -19,6 +21,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--policy", default="tiny_estimated")
     ap.add_argument("--n", type=int, default=100)
+    add_json_arg(ap, "docs/serving/serve_latency.json")
     a = ap.parse_args()
     torch.set_num_threads(1)
     local = LocalPolicy(a.policy)
@@ -43,6 +46,9 @@ def main() -> None:
     lo, re = 1e3 * np.median(t_local), 1e3 * np.median(t_remote)
     print(f"{a.policy}: local call {lo:.2f} ms, over loopback {re:.2f} ms (median of {a.n}); overhead {re - lo:.2f} ms")
     print(f"  p95 local {1e3 * np.percentile(t_local, 95):.2f} ms, remote {1e3 * np.percentile(t_remote, 95):.2f} ms")
+    figs = {"policy": a.policy, "requests": a.n, "local_median_ms": lo, "remote_median_ms": re, "overhead_ms": re - lo}
+    figs |= {"local_p95_ms": 1e3 * np.percentile(t_local, 95), "remote_p95_ms": 1e3 * np.percentile(t_remote, 95)}
+    write_figures(a.json, figs)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 cameras, beside bare `mj_step` on the same model in the same process. One core.
 
 Targets (issue 2): record ≥ 8× real time without cameras; ≥ 0.6 of bare mj_step speed.
+Run: python benchmarks/sim_speed.py [--json docs/sim/sim_speed.json]
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
 
+from fwbc.eval.report import add_json_arg, write_figures  # noqa: E402
 from fwbc.runtime.record import record  # noqa: E402
 from fwbc.sim.robot_sim import SimRobot  # noqa: E402
 
@@ -42,6 +44,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenario", default="drive")
+    add_json_arg(ap, "docs/sim/sim_speed.json")
     a = ap.parse_args()
     bare, rec = [], []
     for _ in range(a.repeats):  # interleaved, so drifts in machine speed hit both alike
@@ -54,6 +57,13 @@ def main() -> None:
         f"record, {a.scenario}, no cameras:   {r:5.1f}x real time  ratio to bare {r / b:.2f}   (targets: >= 8x, >= 0.6)"
     )
     print(f"record, 3 cameras 96px @15 Hz: {rtf_cam:5.1f}x real time  ratio to bare {rtf_cam / b:.2f}")
+    figs = {
+        "bare_mj_step_x_real_time": bare,
+        "record_no_cameras_x_real_time": rec,
+        "record_3_cameras_x_real_time": rtf_cam,
+    }
+    figs |= {"median_bare_x": b, "median_record_x": r, "ratio_record_to_bare": r / b, "scenario": a.scenario}
+    write_figures(a.json, figs)
 
 
 if __name__ == "__main__":

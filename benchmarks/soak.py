@@ -2,7 +2,7 @@
 operator's door episodes back to back with the estimator and the compensation chain in the loop —
 loop time per tick p50 / p99 / p99.9 and resident memory sampled every simulated minute (it should
 stay flat), no exception. The issue asks for one simulated hour: `--minutes 60` (about 20–30 min on
-one core here)."""
+one core here). `--json docs/runtime/soak.json` keeps the figures."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from fwbc.compensation.chain import CompensationChain
+from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.runtime.actors import operator_actor
 from fwbc.runtime.episode import start_task
 from fwbc.runtime.loop import ControlLoop
@@ -25,6 +26,7 @@ def rss_mib() -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=5.0)
+    add_json_arg(ap, "docs/runtime/soak.json")
     a = ap.parse_args()
     chain = CompensationChain.shipped()
     target = int(a.minutes * 60 * 200)
@@ -61,6 +63,9 @@ def main() -> None:
         f"p99.9 {np.percentile(t, 99.9):.0f} µs, max {t.max():.0f} µs"
     )
     print(f"resident memory per simulated minute (MiB): {[round(x) for x in rss]}")
+    figs = {"ticks": ticks, "episodes": episode, "exception": None, "rss_mib_per_simulated_minute": rss}
+    figs |= {f"loop_us_p{q}": np.percentile(t, q) for q in (50, 99, 99.9)} | {"loop_us_max": t.max()}
+    write_figures(a.json, figs)
 
 
 if __name__ == "__main__":
