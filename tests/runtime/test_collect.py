@@ -171,7 +171,6 @@ def test_paper_mix_composition():
 def test_two_workers_give_the_one_worker_folder_episode_for_episode(tmp_path):
     """Episodes in two processes and a LeRobot export written as two shards merged by LeRobot's
     aggregate_datasets: the same manifest, streams, frames and LeRobot frames as one worker."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     kw = dict(task="touch", episodes=3, seed=3, cameras=True, image_px=16, progress=False)
     one, two = tmp_path / "one", tmp_path / "two"
@@ -182,21 +181,36 @@ def test_two_workers_give_the_one_worker_folder_episode_for_episode(tmp_path):
     for r in rows1:
         a, b = read_stream(one / r["stream"]), read_stream(two / r["stream"])
         assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f") for k in a)
+    _same_lerobot(one, two, 3)
+    assert not (two / "lerobot_shards.tmp").exists()
+
+
+def _same_lerobot(one, two, episodes, stride=7):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
     d1, d2 = (
         LeRobotDataset("fwbc/wlarm_sim", root=one / "lerobot"),
         LeRobotDataset("fwbc/wlarm_sim", root=two / "lerobot"),
     )
-    assert len(d1) == len(d2) and d1.meta.total_episodes == d2.meta.total_episodes == 3
-    for j in range(0, len(d1), 7):
+    assert len(d1) == len(d2) and d1.meta.total_episodes == d2.meta.total_episodes == episodes
+    for j in range(0, len(d1), stride):
         f1, f2 = d1[j], d2[j]
         for k, v in f1.items():
             assert (v == f2[k]) if isinstance(v, str) else np.array_equal(np.asarray(v), np.asarray(f2[k])), k
-    assert not (two / "lerobot_shards.tmp").exists()
 
 
-def test_two_workers_without_cameras(tmp_path):
-    rows = collect(tmp_path / "c", task="touch", episodes=2, seed=4, cameras=False, progress=False, workers=2)
-    assert [r["episode"] for r in rows] == [0, 1] and (tmp_path / "c" / "lerobot" / "meta" / "info.json").exists()
+def test_two_workers_without_cameras_export_while_collecting(tmp_path):
+    """Without cameras the export is written as the episodes finish (in episode order, whatever
+    order they finish in): the same LeRobot frames as one worker, and from a resumed folder too."""
+    kw = dict(task="touch", episodes=3, seed=4, cameras=False, progress=False)
+    one, two, resumed = tmp_path / "one", tmp_path / "two", tmp_path / "resumed"
+    rows = collect(one, **kw)
+    assert collect(two, workers=2, **kw) == rows
+    collect(resumed, export=False, **kw)  # every episode already there: the export is fed from the manifest
+    collect(resumed, workers=2, resume=True, **kw)
+    for d in (two, resumed):
+        _same_lerobot(one, d, 3, stride=5)
+        assert not (d / "lerobot.tmp").exists()
 
 
 def test_dagger_episode_records_the_operators_labels_while_the_policy_drives(tmp_path):

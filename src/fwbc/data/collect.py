@@ -203,20 +203,32 @@ def export_lerobot(out_dir: Path, rows: list[dict], image_px: int | None, worker
 
 
 def _export_shard(job) -> Path:
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     out_dir, rows, image_px, root = job
-    repo_id = REPO_ID
-    ds = LeRobotDataset.create(
-        repo_id,
-        fps=POLICY_HZ,
-        features=lerobot_features(image_px),
-        root=root,
-        robot_type="fwbc_m20_arm_sim",
-        use_videos=False,
-    )
+    writer = LeRobotWriter(out_dir, image_px, root)
     for row in sorted(rows, key=lambda r: r["episode"]):
-        fr = load_frames(out_dir / row["frames"])
+        writer.add(row)
+    return writer.finish()
+
+
+class LeRobotWriter:
+    """One LeRobotDataset v3 at `root`, episodes appended one at a time (the caller keeps episode
+    order); `finish()` writes the footer. `OrderedExport` feeds it while a collection runs."""
+
+    def __init__(self, out_dir: Path, image_px: int | None, root: Path):
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        self.out_dir, self.image_px, self.root = Path(out_dir), image_px, Path(root)
+        self.ds = LeRobotDataset.create(
+            REPO_ID,
+            fps=POLICY_HZ,
+            features=lerobot_features(image_px),
+            root=root,
+            robot_type="fwbc_m20_arm_sim",
+            use_videos=False,
+        )
+
+    def add(self, row: dict) -> None:
+        fr = load_frames(self.out_dir / row["frames"])
         text = str(fr["task_text"])
         for j in range(len(fr["tick"])):
             frame = {
@@ -230,13 +242,48 @@ def _export_shard(job) -> Path:
                 "stage": np.array([fr["stage"][j]], np.int64),
                 "task": text,
             }
-            if image_px:
+            if self.image_px:
                 for c in CAMERAS:
                     frame[f"observation.images.{c}"] = fr[c][j]
-            ds.add_frame(frame)
-        ds.save_episode()
-    ds.finalize()
-    return Path(root)
+            self.ds.add_frame(frame)
+        self.ds.save_episode()
+
+    def finish(self) -> Path:
+        self.ds.finalize()
+        return self.root
+
+
+class OrderedExport:
+    """The LeRobot export written *during* a collection: each finished episode is offered as it
+    comes (in any order) and written as soon as every episode before it in `episodes` is, so the
+    export overlaps the episodes still running in other processes instead of following them
+    (what limits the speed-up of camera-less collection, docs/dataset.md). Written into
+    OUT/lerobot.tmp and renamed by `finish`, like `export_lerobot`, with the same result."""
+
+    def __init__(self, out_dir: Path, image_px: int | None, episodes: list[int]):
+        self.out_dir = Path(out_dir)
+        self.tmp = self.out_dir / "lerobot.tmp"
+        if self.tmp.exists():
+            shutil.rmtree(self.tmp)
+        self.order, self.next, self.pending = sorted(episodes), 0, {}
+        self.writer = LeRobotWriter(self.out_dir, image_px, self.tmp)
+
+    def offer(self, row: dict) -> None:
+        self.pending[row["episode"]] = row
+        while self.next < len(self.order) and self.order[self.next] in self.pending:
+            self.writer.add(self.pending.pop(self.order[self.next]))
+            self.next += 1
+
+    def finish(self) -> Path:
+        """Close the dataset and move it into OUT/lerobot (every planned episode must be written)."""
+        if self.next != len(self.order):
+            raise RuntimeError(f"{self.out_dir}: the export has {self.next} of {len(self.order)} planned episodes")
+        self.writer.finish()
+        final = self.out_dir / "lerobot"
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(self.tmp, final)
+        return final
 
 
 def dataset_info(out_dir: str | os.PathLike) -> dict:

@@ -5,12 +5,20 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from fwbc.data.collect import EpisodeSummary, append_manifest, export_lerobot, read_manifest, write_manifest
+from fwbc.data.collect import (
+    EpisodeSummary,
+    OrderedExport,
+    append_manifest,
+    export_lerobot,
+    read_manifest,
+    write_manifest,
+)
 from fwbc.data.pool import map_unordered
 from fwbc.runtime.episode import run_episode
 from fwbc.runtime.tasks import TASKS
@@ -113,12 +121,20 @@ def collect(
         for ep, name, ep_seed in plan
         if ep not in have
     ]
+    # without cameras the export is written while the episodes run (it would otherwise follow them,
+    # single-process); with cameras and several workers it is sharded at the end (export_lerobot)
+    streaming = export and not (cameras and (workers > 1 or ray_address))
+    exporter = OrderedExport(out, image_px if cameras else None, [ep for ep, _, _ in plan]) if streaming else None
+    for row in sorted(done, key=lambda r: r["episode"]) if exporter else ():
+        exporter.offer(row)
     bar = tqdm(
         total=len(todo), desc=f"collect ({workers} worker{'s' * (workers > 1)})", unit="episode", disable=not progress
     )
     ok = 0
     for summary in map_unordered(_one_episode, todo, workers, ray_address=ray_address):
         append_manifest(out, summary)
+        if exporter:
+            exporter.offer(asdict(summary))
         ok += int(summary.success)
         bar.update(1)
         rate = bar.n / max(bar.format_dict["elapsed"], 1e-9) * 3600
@@ -126,7 +142,9 @@ def collect(
     bar.close()
     rows = sorted(read_manifest(out), key=lambda r: r["episode"])
     write_manifest(out, rows)
-    if export:
+    if exporter:
+        exporter.finish()
+    elif export:
         export_lerobot(out, rows, image_px if cameras else None, workers=workers)
     return rows
 
