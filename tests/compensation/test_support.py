@@ -12,14 +12,14 @@ from fwbc.sim.robot_sim import SimRobot
 
 def _gt(f_body, contact=True, vel_b=(0.0, 0.0)):
     z = np.zeros(6)
-    v = np.array([vel_b[0], vel_b[1], 0.0, 0.0, 0.0, 0.0])
     return GroundTruth(
         tau_ext_nm=np.zeros(6),
         wrench_ee=z,
         wrench_body=np.concatenate([f_body, [0.0, 0.0, 0.0]]),
         base_pos_m=np.zeros(3),
         base_quat_wxyz=np.array([1.0, 0, 0, 0]),
-        base_vel=v,
+        base_lin_vel_w_mps=np.array([vel_b[0], vel_b[1], 0.0]),
+        base_ang_vel_b_radps=np.zeros(3),
         contact=contact,
     )
 

@@ -106,7 +106,7 @@ def test_odometry_twist_measures_the_driven_body_velocity():
             pass
 
         def on_tick(self, d):
-            seen.append((wbc.odometry_twist(d.sample), d.gt.base_vel[:2].copy()))
+            seen.append((wbc.odometry_twist(d.sample), d.gt.base_lin_vel_w_mps[:2].copy()))
 
         def on_episode_end(self, loop, res):
             pass

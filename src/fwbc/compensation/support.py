@@ -54,7 +54,7 @@ class BodySupport:
         if gt.contact and driving and float(np.hypot(f[0], f[1])) >= self.load_on_n:
             rot = np.zeros(9)
             mujoco.mju_quat2Mat(rot, np.asarray(gt.base_quat_wxyz, float))
-            v_b = rot.reshape(3, 3).T @ np.asarray(gt.base_vel[:3], float)
+            v_b = rot.reshape(3, 3).T @ np.asarray(gt.base_lin_vel_w_mps, float)
             lim = float(self.limit[0])
             self.creep_x = min(max(self.creep_x + self.creep_ki_per_s * self.dt_s * (u[0] - v_b[0]), -lim), lim)
             r = -self.gain_m_per_s_per_n * np.array([f[0], f[1], 0.0]) + np.array([self.creep_x, 0.0, 0.0])

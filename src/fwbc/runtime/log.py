@@ -54,7 +54,7 @@ def stream_row(d, world, episode: int, phase: str, payload_kg: float) -> dict:
             gt_wrench_body=gt.wrench_body,
             gt_base_pos=gt.base_pos_m,
             gt_base_quat_wxyz=gt.base_quat_wxyz,
-            gt_base_vel=gt.base_vel,
+            gt_base_vel=np.concatenate([gt.base_lin_vel_w_mps, gt.base_ang_vel_b_radps]),  # DESIGN.md §3 layout
             gt_contact=gt.contact,
             gt_arm_q=world.data.qpos[world.arm_qadr],
             oracle_tau_free_meas=world.oracle_tau_free_meas(gt.tau_ext_nm),
