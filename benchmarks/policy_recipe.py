@@ -130,13 +130,15 @@ def main() -> None:
     if a.force is None:
         ap.error("--force is required (or --data-only)")
     home = root / a.force
-    summary: dict = {}
+    recipe = home / "recipe.json"  # earlier runs' stages are kept (a run may validate only some)
+    old = json.loads(recipe.read_text()) if recipe.exists() else {}
+    summary: dict = {k: v for k, v in old.items() if k not in ("force", "variant", "seeds")}
 
     def stage(name: str) -> None:  # validate each checkpoint as soon as it exists
         if not a.no_validation and (not a.validate or name in a.validate.split(",")):
             summary[name] = validate(home / name, a.force, home / f"val_{name}", a.smoke)
             print(name, json.dumps(summary[name]), flush=True)
-            (home / "recipe.json").write_text(
+            recipe.write_text(
                 json.dumps(
                     {
                         "force": a.force,
