@@ -346,6 +346,10 @@ def _compensation_train(args: argparse.Namespace) -> int:
     res = train_and_eval(args.data, est, args.out, load=args.load, cfg=GeneratorConfig(seed=args.seed))
     print(json.dumps(res, indent=2))
     print(f"generator checkpoint: {args.out}")
+    if args.json:
+        from fwbc.eval.report import write_figures
+
+        write_figures(args.json, res)
     return 0
 
 
@@ -578,6 +582,7 @@ def build_parser() -> argparse.ArgumentParser:
     ct.add_argument("--estimator", default=None, help="HSR-Force checkpoint (default: the shipped one)")
     ct.add_argument("--load", default="estimated", choices=["estimated", "gt"])
     ct.add_argument("--seed", type=int, default=0)
+    ct.add_argument("--json", default=None, help="write the held-out figures here too (docs/compensation/…)")
     ct.set_defaults(func=_compensation_train)
 
     pol = sub.add_parser("policy", help="the force-conditioned pi0.5 (pi05_force)").add_subparsers(

@@ -15,3 +15,19 @@ def test_discover_runs_finds_run_folders_and_shipped_checkpoints(tmp_path):
     assert [p.name for p in discover_runs(tmp_path)] == ["a"]
     with pytest.raises(FileNotFoundError, match="no pi05_force checkpoints"):
         discover_runs(tmp_path / "not_a_run")
+
+
+def test_table_names_each_checkpoints_run():
+    from fwbc.policy.evaluate import run_name, table_markdown
+
+    assert run_name("out/estimated/last/pretrained_model") == run_name("out/estimated/last") == "estimated"
+    assert run_name("src/fwbc/policy/checkpoints/tiny_gt") == "tiny_gt"
+    groups = {"arm": 0.1, "gripper": 0.01, "base": 0.02}
+    r = {
+        "checkpoint": "a/small_none_base",
+        "force_source": "none",
+        "fm_loss": 0.25,
+        "frames": {"free": 3, "contact": 2},
+    }
+    table = table_markdown([{**r, "action_mae": {"free": groups, "contact": groups}}])
+    assert "| small_none_base | none | 0.2500 |" in table and "3 free, 2 contact" in table

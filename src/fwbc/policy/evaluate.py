@@ -121,13 +121,23 @@ def eval_offline(
     }
 
 
+def run_name(checkpoint: str | os.PathLike) -> str:
+    """A checkpoint's run: RUN for RUN, RUN/last and RUN/last/pretrained_model."""
+    p = Path(checkpoint)
+    while p.name in ("last", "pretrained_model") and p.parent != p:
+        p = p.parent
+    return p.name
+
+
 def table_markdown(results: list[dict]) -> str:
-    head = "| force | FM loss | arm (rad) free / contact | gripper free / contact | base free / contact |"
-    lines = [head, "|---|---|---|---|---|"]
+    head = "| checkpoint | force | FM loss | arm (rad) free / contact | gripper free / contact | base free / contact |"
+    lines = [head, "|---|---|---|---|---|---|"]
     for r in results:
         m = r["action_mae"]
         cells = [f"{m['free'][g]:.4f} / {m['contact'][g]:.4f}" for g in ("arm", "gripper", "base")]
-        lines.append(f"| {r['force_source']} | {r['fm_loss']:.4f} | " + " | ".join(cells) + " |")
+        lines.append(
+            f"| {run_name(r['checkpoint'])} | {r['force_source']} | {r['fm_loss']:.4f} | " + " | ".join(cells) + " |"
+        )
     f = results[0]["frames"] if results else {}
     lines.append(f"\n(held-out frames: {f.get('free', 0)} free, {f.get('contact', 0)} contact)")
     return "\n".join(lines)
