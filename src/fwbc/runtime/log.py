@@ -13,6 +13,7 @@ import numpy as np
 
 from fwbc.control.action import executed_action
 from fwbc.data.stream import StreamWriter
+from fwbc.robot.interface import POLICY_HZ
 
 
 def stream_row(d, world, episode: int, phase: str, payload_kg: float) -> dict:
@@ -139,3 +140,20 @@ class EpisodeLog:
             arrays["chunk_actions"] = np.stack([chunks[q["chunk_id"]].actions for q in queries]).astype(np.float32)
         self.frames_path.parent.mkdir(parents=True, exist_ok=True)
         _atomic_savez(self.frames_path, task_text=np.array(loop.task_text), **arrays)
+
+
+def chunk_switch_jumps_rad(frames_path: str | os.PathLike) -> np.ndarray:
+    """From an episode's frames file: at every chunk switch, the jump of the arm targets (rad, summed
+    over the six joints) between what the old chunk and the new one command at the moment the new
+    one takes over (both interpolated at 15 Hz, the executor's rule)."""
+    fr = np.load(frames_path)
+    if "chunk_actions" not in fr:
+        raise ValueError(f"{frames_path}: no policy chunks in this episode (an operator episode?)")
+    a, t_obs, t_ready = fr["chunk_actions"], fr["chunk_t_obs_s"], fr["chunk_t_ready_s"]
+    steps = np.arange(a.shape[1])
+    out = []
+    for i in range(1, len(a)):
+        old = [np.interp((t_ready[i] - t_obs[i - 1]) * POLICY_HZ, steps, a[i - 1][:, j]) for j in range(6)]
+        new = [np.interp((t_ready[i] - t_obs[i]) * POLICY_HZ, steps, a[i][:, j]) for j in range(6)]
+        out.append(np.abs(np.subtract(new, old)).sum())
+    return np.array(out)
