@@ -24,6 +24,7 @@ def main() -> None:
     ap.add_argument("--tasks", default="pick_place,door,wipe")
     ap.add_argument("--workers", default="1,2")
     ap.add_argument("--image-px", type=int, default=96)
+    ap.add_argument("--cameras", default="no,yes", help="cells without and/or with the three cameras")
     add_json_arg(ap, "docs/dataset/collect_speed.json")
     a = ap.parse_args()
     figs = {"episodes_per_cell": a.episodes, "image_px": a.image_px, "cells": []}
@@ -32,7 +33,7 @@ def main() -> None:
     head = f"{'task':<12}{'cameras':>8}{'workers':>8}{'episodes/h':>12}{'s/episode':>11}{'sim s/ep':>10}"
     print(head + f"{'speed-up':>10}")
     for task in a.tasks.split(","):
-        for cams in (False, True):
+        for cams in [c == "yes" for c in a.cameras.split(",")]:
             base = None
             for w in workers:
                 with tempfile.TemporaryDirectory() as tmp:
