@@ -26,10 +26,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--latency-ms", type=float, default=200.0)
     ap.add_argument("--seconds", type=float, default=4.0)
+    ap.add_argument("--noise-scale", type=float, default=None, help="flow-matching noise (default: the checkpoint's)")
+    ap.add_argument("--compensation", default="gt", choices=["off", "on", "gt"])
     add_json_arg(ap, "docs/runtime/rtc_jump.json")
     a = ap.parse_args()
     torch.set_num_threads(1)
     figs = {"policy": a.policy, "task": a.task, "seed": a.seed, "latency_ms": a.latency_ms, "seconds": a.seconds}
+    figs |= {"noise_scale": a.noise_scale, "compensation": a.compensation}
     with tempfile.TemporaryDirectory() as tmp:
         for name, rtc in (("plain", False), ("rtc", True)):
             r = rollout(
