@@ -97,8 +97,6 @@ def main() -> None:
     print(f"  force-path overhead: {100 * (med['pi05_force'] / med['pi05'] - 1):+.1f} % (median), target ≤ 5 %")
     print(f"  target ≤ 30 ms per chunk: {'met' if med['pi05_force'] <= 30 else 'NOT met'}")
     res = {
-        "command": f"python benchmarks/policy_latency.py --n {args.n} --threads {args.threads}"
-        + (" --instrument" if args.instrument else ""),
         "parameters_m": round(n_params / 1e6, 3),
         "chunk_ms_median": {k: round(v, 3) for k, v in med.items()},
         "chunk_ms_p90": {k: round(v, 3) for k, v in p90.items()},

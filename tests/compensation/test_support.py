@@ -18,8 +18,7 @@ def _gt(f_body, contact=True, vel_b=(0.0, 0.0)):
         wrench_body=np.concatenate([f_body, [0.0, 0.0, 0.0]]),
         base_pos_m=np.zeros(3),
         base_quat_wxyz=np.array([1.0, 0, 0, 0]),
-        base_lin_vel_w_mps=np.array([vel_b[0], vel_b[1], 0.0]),
-        base_ang_vel_b_radps=np.zeros(3),
+        base_vel_lin_w_ang_b=np.array([vel_b[0], vel_b[1], 0.0, 0.0, 0.0, 0.0]),
         contact=contact,
     )
 

@@ -180,7 +180,7 @@ class BaseTrace:
     def on_tick(self, d) -> None:
         self.pos.append(d.gt.base_pos_m)
         self.quat.append(d.gt.base_quat_wxyz)
-        self.vel.append(np.concatenate([d.gt.base_lin_vel_w_mps, d.gt.base_ang_vel_b_radps]))
+        self.vel.append(d.gt.base_vel_lin_w_ang_b)
 
     def on_episode_end(self, loop, result) -> None:
         self.pos, self.quat, self.vel = np.array(self.pos), np.array(self.quat), np.array(self.vel)

@@ -55,7 +55,7 @@ def stream_row(d, world, episode: int, phase: str, payload_kg: float) -> dict:
             gt_wrench_body=gt.wrench_body,
             gt_base_pos=gt.base_pos_m,
             gt_base_quat_wxyz=gt.base_quat_wxyz,
-            gt_base_vel=np.concatenate([gt.base_lin_vel_w_mps, gt.base_ang_vel_b_radps]),  # DESIGN.md §3 layout
+            gt_base_vel=gt.base_vel_lin_w_ang_b,
             gt_contact=gt.contact,
             gt_arm_q=world.data.qpos[world.arm_qadr],
             oracle_tau_free_meas=world.oracle_tau_free_meas(gt.tau_ext_nm),
@@ -146,10 +146,10 @@ def chunk_switch_jumps_rad(frames_path: str | os.PathLike) -> np.ndarray:
     """From an episode's frames file: at every chunk switch, the jump of the arm targets (rad, summed
     over the six joints) between what the old chunk and the new one command at the moment the new
     one takes over (both interpolated at 15 Hz, the executor's rule)."""
-    fr = np.load(frames_path)
-    if "chunk_actions" not in fr:
-        raise ValueError(f"{frames_path}: no policy chunks in this episode (an operator episode?)")
-    a, t_obs, t_ready = fr["chunk_actions"], fr["chunk_t_obs_s"], fr["chunk_t_ready_s"]
+    with np.load(frames_path) as fr:
+        if "chunk_actions" not in fr:
+            raise ValueError(f"{frames_path}: no policy chunks in this episode (an operator episode?)")
+        a, t_obs, t_ready = fr["chunk_actions"], fr["chunk_t_obs_s"], fr["chunk_t_ready_s"]
     steps = np.arange(a.shape[1])
     out = []
     for i in range(1, len(a)):

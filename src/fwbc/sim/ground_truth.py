@@ -21,9 +21,18 @@ class GroundTruth:
     wrench_body: np.ndarray  # (6,) in B, moment about B's origin
     base_pos_m: np.ndarray  # (3,) world
     base_quat_wxyz: np.ndarray  # (4,)
-    base_lin_vel_w_mps: np.ndarray  # (3,) linear velocity of B's origin in the world frame
-    base_ang_vel_b_radps: np.ndarray  # (3,) angular velocity in B (MuJoCo's free-joint qvel convention)
+    # (6,) [linear velocity of B's origin in W (m/s), angular velocity in B (rad/s)]: MuJoCo's
+    # free-joint qvel, kept whole because the stream's `gt_base_vel` has this layout (DESIGN.md §3)
+    base_vel_lin_w_ang_b: np.ndarray
     contact: bool
+
+    @property
+    def base_lin_vel_w_mps(self) -> np.ndarray:
+        return self.base_vel_lin_w_ang_b[:3]
+
+    @property
+    def base_ang_vel_b_radps(self) -> np.ndarray:
+        return self.base_vel_lin_w_ang_b[3:]
 
 
 class GroundTruthProbe:
@@ -90,8 +99,7 @@ class GroundTruthProbe:
                 z6.copy(),
                 d.qpos[qa : qa + 3].copy(),
                 d.qpos[qa + 3 : qa + 7].copy(),
-                d.qvel[da : da + 3].copy(),
-                d.qvel[da + 3 : da + 6].copy(),
+                d.qvel[da : da + 6].copy(),
                 False,
             )
         tau = np.zeros(len(self.arm_dof_idx))
@@ -114,8 +122,7 @@ class GroundTruthProbe:
             wrench_body=np.concatenate([r_b.T @ f_sum, r_b.T @ m_body]),
             base_pos_m=d.qpos[qa : qa + 3].copy(),
             base_quat_wxyz=d.qpos[qa + 3 : qa + 7].copy(),
-            base_lin_vel_w_mps=d.qvel[da : da + 3].copy(),
-            base_ang_vel_b_radps=d.qvel[da + 3 : da + 6].copy(),
+            base_vel_lin_w_ang_b=d.qvel[da : da + 6].copy(),
             contact=bool(forces),
         )
 
