@@ -14,7 +14,10 @@ Stages, each skipped when its output is complete (a killed run continues where i
    door with closer 30 episodes (seed 60 + r) and wiping 15 episodes (seed 70 + r) capped at
    `--wipe-seconds` (a stalled policy would otherwise fill the round with one state) — then 2000
    steps from the last checkpoint on the demonstrations + every round's folders → ROOT/FORCE/round{r};
-4. closed-loop validation of every checkpoint on validation seeds 33000–33008 (door with closer,
+4. with `--aggregate`: after the last round, a model retrained from scratch on the demonstrations +
+   every round's folders for the base's budget (8000 steps) → ROOT/FORCE/agg{R} (fine-tuning a
+   checkpoint for 2000 steps on the growing aggregate made every second round worse, docs/policy.md);
+5. closed-loop validation of every checkpoint on validation seeds 33000–33008 (door with closer,
    wiping; never test seeds) with the variant that uses this force source (`none` → `pi05`,
    `estimated` → `fwbc`, `gt` → `fwbc_gt`) → ROOT/FORCE/val_{stage}/; a summary table in
    ROOT/FORCE/recipe.json.
@@ -82,12 +85,13 @@ def weights(stage: Path) -> Path:
     return stage if (stage / "model.safetensors").exists() else stage / "last" / "pretrained_model"
 
 
-def validate(run_dir: Path, force: str, out: Path, smoke: bool = False) -> dict:
+def validate(run_dir: Path, force: str, out: Path, smoke: bool = False, execution: list[str] | None = None) -> dict:
     variant = VARIANT[force]
     seeds = "33000" if smoke else VALIDATION_SEEDS
     run(
         ["bench", "success", "--variants", variant, "--tasks", "door,wipe", "--seeds", seeds]
         + (["--max-seconds", "3"] if smoke else [])
+        + (execution or [])
         + ["--policies", f"{force}={weights(run_dir)}", "--out", str(out)]
         + ["--no-videos", "--resume", "--quiet"]
     )
@@ -114,6 +118,9 @@ def main() -> None:
     ap.add_argument("--no-validation", action="store_true")
     ap.add_argument("--base", default="", help="start the rounds from this checkpoint (shipped name or folder)")
     ap.add_argument("--smoke", action="store_true", help="every stage at a toy size (checks the pipeline)")
+    ap.add_argument("--aggregate", action="store_true", help="after the rounds, retrain from scratch on all data")
+    ap.add_argument("--noise-scale", type=float, default=None, help="validation: sampling noise scale")
+    ap.add_argument("--n-action-steps", type=int, default=None, help="validation: actions executed per chunk")
     ap.add_argument("--validate", default="", help="only these stages, e.g. round1,round2 (default: every stage)")
     a = ap.parse_args()
     global BASE_EPISODES, BASE_STEPS, ROUND_STEPS, DAGGER_EPISODES
@@ -134,10 +141,19 @@ def main() -> None:
     old = json.loads(recipe.read_text()) if recipe.exists() else {}
     summary: dict = {k: v for k, v in old.items() if k not in ("force", "variant", "seeds")}
 
+    execution, suffix = [], ""  # inference settings of the validation (default: the checkpoint's own)
+    if a.noise_scale is not None:
+        execution += ["--noise-scale", str(a.noise_scale)]
+        suffix += f"_noise{a.noise_scale:g}"
+    if a.n_action_steps is not None:
+        execution += ["--n-action-steps", str(a.n_action_steps)]
+        suffix += f"_n{a.n_action_steps}"
+
     def stage(name: str) -> None:  # validate each checkpoint as soon as it exists
         if not a.no_validation and (not a.validate or name in a.validate.split(",")):
-            summary[name] = validate(home / name, a.force, home / f"val_{name}", a.smoke)
-            print(name, json.dumps(summary[name]), flush=True)
+            key = name + suffix
+            summary[key] = validate(home / name, a.force, home / f"val_{key}", a.smoke, execution)
+            print(key, json.dumps(summary[key]), flush=True)
             recipe.write_text(
                 json.dumps(
                     {
@@ -171,6 +187,10 @@ def main() -> None:
         train(home / f"round{r}", a.force, data, ROUND_STEPS, rounds, weights(prev))
         stage(f"round{r}")
         prev = home / f"round{r}"
+    if a.aggregate and rounds:
+        agg = f"agg{a.rounds}"
+        train(home / agg, a.force, data, BASE_STEPS, rounds, None)
+        stage(agg)
 
 
 if __name__ == "__main__":
