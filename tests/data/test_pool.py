@@ -53,3 +53,22 @@ def test_ray_tasks_collect_and_benchmark_as_one_process_does(ray_local, tmp_path
         k: rec[k] for k in ("stage", "seconds", "stage_times_s")
     }
     assert ray_local.is_initialized()  # a Ray instance the caller started is left running
+
+
+def _fails_on_three(x: int) -> int:
+    if x == 3:
+        raise ValueError("job 3 fails")
+    return x * x
+
+
+def test_this_process_works_too_and_every_result_is_reported_once():
+    """With workers > 1 the calling process runs jobs as well (it need not wait for the spawned ones
+    to import); every result is yielded once and reported once through on_result."""
+    reported = []
+    got = list(map_unordered(stain_family, list(range(8)), 2, on_result=reported.append))
+    assert sorted(got) == sorted(map(stain_family, range(8))) == sorted(reported)
+
+
+def test_a_failing_job_raises_in_the_caller():
+    with pytest.raises(ValueError, match="job 3 fails"):
+        list(map_unordered(_fails_on_three, list(range(6)), 2))

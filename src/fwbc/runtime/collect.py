@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import asdict
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -131,8 +132,8 @@ def collect(
         total=len(todo), desc=f"collect ({workers} worker{'s' * (workers > 1)})", unit="episode", disable=not progress
     )
     ok = 0
-    for summary in map_unordered(_one_episode, todo, workers, ray_address=ray_address):
-        append_manifest(out, summary)
+    record = partial(append_manifest, out)  # as soon as an episode is done, whichever process ran it
+    for summary in map_unordered(_one_episode, todo, workers, ray_address=ray_address, on_result=record):
         if exporter:
             exporter.offer(asdict(summary))
         ok += int(summary.success)
