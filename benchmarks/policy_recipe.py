@@ -17,6 +17,8 @@ Stages, each skipped when its output is complete (a killed run continues where i
 4. with `--aggregate`: after the last round, a model retrained from scratch on the demonstrations +
    every round's folders for the base's budget (8000 steps) → ROOT/FORCE/agg{R} (fine-tuning a
    checkpoint for 2000 steps on the growing aggregate made every second round worse, docs/policy.md);
+   `--demo-sets K` adds K - 1 more sets of 120 demonstrations (seeds 160, 260, …; ROOT/data2, …) to
+   this stage only (→ ROOT/FORCE/agg{R}_d{K}; the rounds are driven by the one-set lineage);
 5. closed-loop validation of every checkpoint on validation seeds 33000–33008 (door with closer,
    wiping; never test seeds) with the variant that uses this force source (`none` → `pi05`,
    `estimated` → `fwbc`, `gt` → `fwbc_gt`) → ROOT/FORCE/val_{stage}/; a summary table in
@@ -119,6 +121,7 @@ def main() -> None:
     ap.add_argument("--base", default="", help="start the rounds from this checkpoint (shipped name or folder)")
     ap.add_argument("--smoke", action="store_true", help="every stage at a toy size (checks the pipeline)")
     ap.add_argument("--aggregate", action="store_true", help="after the rounds, retrain from scratch on all data")
+    ap.add_argument("--demo-sets", type=int, default=1, help="sets of 120 demonstrations for --aggregate")
     ap.add_argument("--noise-scale", type=float, default=None, help="validation: sampling noise scale")
     ap.add_argument("--n-action-steps", type=int, default=None, help="validation: actions executed per chunk")
     ap.add_argument("--validate", default="", help="only these stages, e.g. round1,round2 (default: every stage)")
@@ -129,9 +132,14 @@ def main() -> None:
         a.wipe_seconds = 3.0
     root = Path(a.root)
     data = root / "data"
+    cap = ["--max-seconds", "3"] if a.smoke else []
     if a.data_only or not collected(data, BASE_EPISODES):
-        cap = ["--max-seconds", "3"] if a.smoke else []
         collect(data, BASE_EPISODES, ["--mix", "force", "--seed", str(BASE_SEED), "--workers", str(a.workers), *cap])
+    more_demos = [root / f"data{k + 1}" for k in range(1, a.demo_sets)]
+    for k, folder in enumerate(more_demos, start=1):
+        if a.data_only or a.aggregate:
+            seed = str(BASE_SEED + 100 * k)
+            collect(folder, BASE_EPISODES, ["--mix", "force", "--seed", seed, "--workers", str(a.workers), *cap])
     if a.data_only:
         return
     if a.force is None:
@@ -188,8 +196,8 @@ def main() -> None:
         stage(f"round{r}")
         prev = home / f"round{r}"
     if a.aggregate and rounds:
-        agg = f"agg{a.rounds}"
-        train(home / agg, a.force, data, BASE_STEPS, rounds, None)
+        agg = f"agg{a.rounds}" + (f"_d{a.demo_sets}" if more_demos else "")
+        train(home / agg, a.force, data, BASE_STEPS, more_demos + rounds, None)
         stage(agg)
 
 
