@@ -16,6 +16,7 @@ from fwbc.data.collect import (
     STATE_NAMES,
     DatasetFileError,
     dataset_info,
+    export_lerobot,
     lerobot_features,
     read_manifest,
 )
@@ -169,8 +170,9 @@ def test_paper_mix_composition():
 
 
 def test_two_workers_give_the_one_worker_folder_episode_for_episode(tmp_path):
-    """Episodes in two processes and a LeRobot export written as two shards merged by LeRobot's
-    aggregate_datasets: the same manifest, streams, frames and LeRobot frames as one worker."""
+    """Episodes in two processes, the LeRobot export written while they run, and the same export
+    written as two shards merged by LeRobot's aggregate_datasets (the path of more workers or Ray):
+    the same manifest, streams, frames and LeRobot frames as one worker."""
 
     kw = dict(task="touch", episodes=3, seed=3, cameras=True, image_px=16, progress=False)
     one, two = tmp_path / "one", tmp_path / "two"
@@ -181,6 +183,8 @@ def test_two_workers_give_the_one_worker_folder_episode_for_episode(tmp_path):
     for r in rows1:
         a, b = read_stream(one / r["stream"]), read_stream(two / r["stream"])
         assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f") for k in a)
+    _same_lerobot(one, two, 3)
+    export_lerobot(two, rows2, 16, workers=2)
     _same_lerobot(one, two, 3)
     assert not (two / "lerobot_shards.tmp").exists()
 

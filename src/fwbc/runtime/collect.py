@@ -38,6 +38,12 @@ FORCE_MIX = {"door": 0.45, "door_no_closer": 0.1, "wipe": 0.45}
 MIXES = {"paper": PAPER_MIX, "force": FORCE_MIX}
 
 
+# an episode's camera frames take ≈ 9 ms each to export against ≈ 27 ms each to run (door, three 64 px
+# cameras, docs/dataset.md), so one process that runs episodes and exports everyone's keeps up with
+# about three workers
+STREAMED_EXPORT_MAX_WORKERS = 3
+
+
 def plan_episodes(task: str | None, mix: str | None, n: int, seed: int) -> list[tuple[int, str, int]]:
     """[(episode index, task, seed)] — deterministic, so `--resume` re-derives the same plan."""
     if n <= 0:
@@ -122,9 +128,10 @@ def collect(
         for ep, name, ep_seed in plan
         if ep not in have
     ]
-    # without cameras the export is written while the episodes run (it would otherwise follow them,
-    # single-process); with cameras and several workers it is sharded at the end (export_lerobot)
-    streaming = export and not (cameras and (workers > 1 or ray_address))
+    # the export is written by this process while the episodes run (it would otherwise follow them);
+    # with images and many workers or Ray it is sharded at the end instead (export_lerobot): this process,
+    # itself one of the workers, would not keep up with exporting everyone's camera frames
+    streaming = export and (not cameras or (not ray_address and workers <= STREAMED_EXPORT_MAX_WORKERS))
     exporter = OrderedExport(out, image_px if cameras else None, [ep for ep, _, _ in plan]) if streaming else None
     for row in sorted(done, key=lambda r: r["episode"]) if exporter else ():
         exporter.offer(row)
