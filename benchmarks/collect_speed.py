@@ -1,7 +1,8 @@
 """Collection throughput: episodes per hour per task, with and without the three cameras (15 Hz),
 in one process and in `--workers` processes (same plan, `fwbc collect --workers`), including the
 LeRobot export (written as shards in parallel and merged by LeRobot's aggregate_datasets).
-Target (issue 20): ≥ 1.8× with 2 workers on a 2-core machine. Run it on an otherwise idle machine:
+Target (issue 20): ≥ 1.8× with 2 workers on a 2-core machine. One untimed episode first (the first
+LeRobot dataset and camera context of a process cost seconds). Run it on an otherwise idle machine:
 python benchmarks/collect_speed.py [--episodes 4] [--tasks door,wipe] [--workers 1,2] [--image-px 64]
     [--json docs/dataset/collect_speed.json]"""
 
@@ -32,6 +33,8 @@ def main() -> None:
     print(f"{a.episodes} episodes per cell, {a.image_px} px cameras, os.cpu_count() = {os.cpu_count()}")
     head = f"{'task':<12}{'cameras':>8}{'workers':>8}{'episodes/h':>12}{'s/episode':>11}{'sim s/ep':>10}"
     print(head + f"{'speed-up':>10}")
+    with tempfile.TemporaryDirectory() as tmp:  # untimed: first-use costs (LeRobot's dataset writer, EGL)
+        collect(tmp, task=a.tasks.split(",")[0], episodes=1, seed=99, image_px=a.image_px, progress=False)
     for task in a.tasks.split(","):
         for cams in [c == "yes" for c in a.cameras.split(",")]:
             base = None
