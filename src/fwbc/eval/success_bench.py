@@ -214,13 +214,13 @@ def run_bench(
         vid = {k: p for k, p in vid.items() if not VARIANTS[k[0]].get("operator")}
     jobs = [(v, t, s, policies, vid.get((v, t, s)), max_seconds, task_params, inference) for v, t, s in todo]
     if trial is not None:  # a caller's trial function (tests), run in-process
-        stream = (trial(*job) for job in jobs)
-    else:  # processes, Ray tasks or this process (fwbc.data.pool)
+        stream = (log.append(rec) for rec in (trial(*job) for job in jobs))
+    else:  # processes, Ray tasks or this process (fwbc.data.pool); each record is logged as soon as it exists
         from fwbc.data.pool import map_unordered
 
-        stream = map_unordered(_trial_job, jobs, workers, ray_address=ray_address)
-    for rec in tqdm(stream, total=len(todo), desc="bench success", unit="trial", disable=not progress):
-        log.append(rec)
+        stream = map_unordered(_trial_job, jobs, workers, ray_address=ray_address, on_result=log.append)
+    for _ in tqdm(stream, total=len(todo), desc="bench success", unit="trial", disable=not progress):
+        pass
     rows = [log.done[(v, t, s)] for s in seeds for t in tasks for v in variants]
     (out / "results.json").write_text(json.dumps(rows, indent=1))
     report = summarise(rows, variants, tasks)
