@@ -147,7 +147,8 @@ def main() -> None:
     home = root / a.force
     recipe = home / "recipe.json"  # earlier runs' stages are kept (a run may validate only some)
     old = json.loads(recipe.read_text()) if recipe.exists() else {}
-    summary: dict = {k: v for k, v in old.items() if k not in ("force", "variant", "seeds")}
+    meta_keys = ("force", "variant", "seeds")
+    summary: dict = {k: v for k, v in old.items() if k not in meta_keys}
 
     execution, suffix = [], ""  # inference settings of the validation (default: the checkpoint's own)
     if a.noise_scale is not None:
@@ -162,6 +163,9 @@ def main() -> None:
             key = name + suffix
             summary[key] = validate(home / name, a.force, home / f"val_{key}", a.smoke, execution)
             print(key, json.dumps(summary[key]), flush=True)
+            if recipe.exists():  # stages another run (e.g. on the other core) validated meanwhile
+                latest = json.loads(recipe.read_text())
+                summary.update({k: v for k, v in latest.items() if k not in summary and k not in meta_keys})
             recipe.write_text(
                 json.dumps(
                     {
