@@ -27,17 +27,14 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=200, help="first frames of the episode")
     add_json_arg(ap, "docs/policy/offline_trace_RUN.json")
     a = ap.parse_args()
-    from fwbc.policy.data import PolicyDataset, split_episodes
+    from fwbc.policy.data import heldout_dataset
     from fwbc.policy.train import load_policy
 
     torch.set_num_threads(1)
     policy, pre, post = load_policy(a.policy)
     policy.eval()
     cfg = policy.config
-    probe = PolicyDataset(a.data, cfg.chunk_size, progress=False, with_estimated=False)
-    _, held = split_episodes(probe.meta.total_episodes)
-    with_est = cfg.force_source == "estimated"
-    ds = PolicyDataset(a.data, cfg.chunk_size, episodes=held, progress=False, with_estimated=with_est, in_memory=True)
+    ds = heldout_dataset(a.data, cfg, in_memory=True)
     eps, starts = ds.memory
     pick = next(e for e in range(len(eps)) if TASK_WORDS[a.task] in str(eps[e]["task_text"]))
 

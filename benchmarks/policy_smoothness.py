@@ -34,7 +34,7 @@ def main() -> None:
     ap.add_argument("--noise-scale", type=float, default=None)
     add_json_arg(ap, "docs/policy/smoothness_RUN.json")
     a = ap.parse_args()
-    from fwbc.policy.data import PolicyDataset, split_episodes
+    from fwbc.policy.data import heldout_dataset
     from fwbc.policy.train import load_policy
     from fwbc.robot.pin_model import PinRobot
 
@@ -43,10 +43,7 @@ def main() -> None:
     policy.eval()
     cfg = policy.config
     scale = cfg.inference_noise_scale if a.noise_scale is None else a.noise_scale
-    probe = PolicyDataset(a.data, cfg.chunk_size, progress=False, with_estimated=False)
-    _, held = split_episodes(probe.meta.total_episodes)
-    with_est = cfg.force_source == "estimated"
-    ds = PolicyDataset(a.data, cfg.chunk_size, episodes=held, progress=False, with_estimated=with_est, in_memory=True)
+    ds = heldout_dataset(a.data, cfg, in_memory=True)
     import pinocchio
 
     robot = PinRobot.build()

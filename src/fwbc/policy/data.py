@@ -101,6 +101,16 @@ def split_episodes(n_episodes: int, heldout_fraction: float = 0.2) -> tuple[list
     return heldout_split(n_episodes, dataclasses.replace(SPLITS["policy"], fraction=heldout_fraction))
 
 
+def heldout_dataset(data, cfg, heldout_fraction: float = 0.2, **kw) -> PolicyDataset:
+    """The held-out episodes of DATA as a checkpoint with config `cfg` reads them (its chunk size,
+    its force history); `kw` go to PolicyDataset (in_memory, estimator, progress)."""
+    kw.setdefault("progress", False)
+    probe = PolicyDataset(data, 1, progress=kw["progress"], with_estimated=False)
+    _, held = split_episodes(probe.meta.total_episodes, heldout_fraction)
+    with_est = cfg.force_source == "estimated"
+    return PolicyDataset(data, cfg.chunk_size, episodes=held, with_estimated=with_est, **kw)
+
+
 NORMALISED_KEYS = ("observation.state", "action")  # images are not normalised (pi0.5: IDENTITY)
 
 
@@ -158,6 +168,7 @@ class PolicyDataset(torch.utils.data.Dataset):
         )
         self.est = estimated_histories(root, estimator, progress=progress) if with_estimated else None
         self.chunk_size = int(chunk_size)
+        self.episodes = episodes  # LeRobot episode indices served (None: all)
         self.memory = _load_episodes(root, episodes, progress) if in_memory else None
 
     @property

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from fwbc.policy.data import PolicyDataset, split_episodes
+from fwbc.policy.data import heldout_dataset
 from fwbc.policy.train import ACTION_GROUPS, load_policy
 
 CONTACT_S_NM = 1.0
@@ -46,12 +46,7 @@ def eval_offline(
 ) -> dict:
     policy, pre, post = load_policy(checkpoint)
     cfg = policy.config
-    probe = PolicyDataset(data, 1, progress=progress, with_estimated=False)
-    _, test_eps = split_episodes(probe.meta.total_episodes, heldout_fraction)
-    est = cfg.force_source == "estimated"
-    ds = PolicyDataset(
-        data, cfg.chunk_size, episodes=test_eps, estimator=estimator, progress=progress, with_estimated=est
-    )
+    ds = heldout_dataset(data, cfg, heldout_fraction, estimator=estimator, progress=progress)
     idx = list(range(0, len(ds), stride))
     loader = torch.utils.data.DataLoader(torch.utils.data.Subset(ds, idx), batch_size=batch_size, shuffle=False)
     gen = torch.Generator().manual_seed(seed)
@@ -114,7 +109,7 @@ def eval_offline(
     return {
         "checkpoint": str(checkpoint),
         "force_source": cfg.force_source,
-        "heldout_episodes": test_eps,
+        "heldout_episodes": ds.episodes,
         "frames": frames,
         "fm_loss": sum(fm_losses) / fm_n if fm_n else float("nan"),
         "action_mae": mae,
