@@ -61,6 +61,8 @@ class Operator:
     ee_speed_limit_mps = 0.3
     joint_speed_limit_rps = 1.2
     ik_iterations = 8
+    settled_tol_m = 0.01  # E within this of its target, ...
+    settled_dq_radps = 0.15  # ... and every arm joint slower than this: the hand has arrived
 
     def __init__(self, task: Task, wbc: WBC, force: bool = True):
         self.task = task
@@ -73,6 +75,9 @@ class Operator:
         self._t_last: float | None = None
         self._last_ee: np.ndarray | None = None  # rate-limited E position target (m, in B)
         self._last_q: np.ndarray | None = None  # last arm target without the force offset (rad)
+        # DAgger relabelling: each label starts from the arm as measured (where the policy put it),
+        # not from the operator's own previous command, which it never executed
+        self.label_from_measured = False
 
     # ---- state machine helpers
     def goto(self, state: str, t: float) -> None:
@@ -101,6 +106,13 @@ class Operator:
         n = float(np.linalg.norm(d))
         return shoulder + d * (max_reach_m / n) if n > max_reach_m else np.asarray(pos_b, float)
 
+    def arm_settled(self, s: ProprioSample, ee_target_b: np.ndarray) -> bool:
+        """The measured hand is at `ee_target_b` (m, in B) and the arm is still: a phase that waits for
+        the hand ends on this, not on a timer (a still robot gives a policy no cue of elapsed time)."""
+        ee_b = self.wbc.ee_pose_body(np.asarray(s.arm_q, float)).translation
+        near = float(np.linalg.norm(ee_b - np.asarray(ee_target_b, float))) < self.settled_tol_m
+        return near and float(np.max(np.abs(s.arm_dq))) < self.settled_dq_radps
+
     def ee_world_to_body(self, sim: SimRobot, p_world: np.ndarray) -> np.ndarray:
         pos, rot = base_pose(sim)
         return rot.T @ (np.asarray(p_world) - pos)
@@ -127,9 +139,10 @@ class Operator:
         f = np.zeros(3) if force_b is None else np.asarray(force_b, float)
         dt = 1.0 / POLICY_HZ if self._t_last is None else max(s.t_s - self._t_last, 1.0 / sim.control_hz)
         self._t_last = s.t_s
-        q_start = np.asarray(s.arm_q, float) if self._last_q is None else self._last_q
+        measured = self._last_q is None or self.label_from_measured
+        q_start = np.asarray(s.arm_q, float) if measured else self._last_q
         if ee_pos_b is not None:
-            if self._last_ee is None:
+            if self._last_ee is None or self.label_from_measured:
                 self._last_ee = self.wbc.ee_pose_body(q_start).translation.copy()
             step = np.asarray(ee_pos_b, float) - self._last_ee
             n = float(np.linalg.norm(step))

@@ -33,6 +33,8 @@ class WipeOperator(Operator):
     seek_speed_mps = 0.02  # advance while no contact is felt
     depth_gain_m_per_ns = 0.0025  # depth change per N of force error per s
     depth_limit_m = 0.08
+    near_m = 0.06  # base this close to its standoff: the hand starts down to the pre-grasp pose
+    approach_tol_m = 0.025  # base this close (and slower than 4 cm/s): stop, the arm reaches from here
 
     def __init__(self, task, wbc, force: bool = True):
         super().__init__(task, wbc, force)
@@ -85,23 +87,25 @@ class WipeOperator(Operator):
         if st == "start":
             self.goto("approach", t)
             st = self.state
+        pregrasp_w = np.array([er[0] - 0.12, ey, grasp_z])  # the hand behind the eraser
         if st == "approach":
             u, dist = self.drive_to(sim, pick_base, 0.0)
-            if dist < 0.015 and np.linalg.norm(sim.data.qvel[0:2]) < 0.03:
+            if dist < self.approach_tol_m and np.linalg.norm(sim.data.qvel[0:2]) < 0.04:
                 self.goto("pregrasp", t)
+            if dist < self.near_m:  # the last centimetres: the hand goes down behind the eraser meanwhile
+                return self.output(sim, s, u, ee_pos_b=self.ee_world_to_body(sim, pregrasp_w), gripper=OPEN)
             return self.output(sim, s, u, arm_q=HOME_ARM_Q_RAD, gripper=OPEN)
-        if st in ("pregrasp", "reach"):
-            a = min(1.0, self.elapsed(t) / 1.2) if st == "reach" else 0.0
-            x = er[0] - 0.12 + a * (0.12 + self.grasp_offset_m)
-            if self.elapsed(t) > (1.5 if st == "pregrasp" else 1.6):
-                self.goto("reach" if st == "pregrasp" else "close", t)
-            return self.output(
-                sim,
-                s,
-                zero,
-                ee_pos_b=self.ee_world_to_body(sim, [x, ey if st == "pregrasp" else er[1], grasp_z]),
-                gripper=OPEN,
-            )
+        if st == "pregrasp":  # until the hand is there (a timed hold of a still robot has no visible end)
+            target_b = self.ee_world_to_body(sim, pregrasp_w)
+            if (self.elapsed(t) > 0.2 and self.arm_settled(s, target_b)) or self.elapsed(t) > 2.0:
+                self.goto("reach", t)
+            return self.output(sim, s, zero, ee_pos_b=target_b, gripper=OPEN)
+        if st == "reach":  # slide forward until the palm is on the eraser's back face
+            a = min(1.0, self.elapsed(t) / 1.2)
+            target_b = self.ee_world_to_body(sim, [er[0] - 0.12 + a * (0.12 + self.grasp_offset_m), er[1], grasp_z])
+            if (a >= 1.0 and self.arm_settled(s, target_b)) or self.elapsed(t) > 1.8:
+                self.goto("close", t)
+            return self.output(sim, s, zero, ee_pos_b=target_b, gripper=OPEN)
         if st == "close":
             if not hasattr(self, "grip_xy"):
                 self.grip_xy = np.array([er[0] + self.grasp_offset_m, er[1]])
