@@ -65,3 +65,52 @@ def test_the_door_push_keeps_the_elbow_bent_so_the_load_is_seen_in_the_joint_tor
     fx_true = st["gt_wrench_body"][push[::20], 0]
     assert fx_true.mean() < -25.0  # the closer pushes the body back (N, in B)
     np.testing.assert_allclose(fx, fx_true, atol=3.0)
+
+
+def test_a_dagger_label_starts_from_the_measured_arm_not_from_the_operators_own_last_command():
+    from dataclasses import replace
+
+    from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
+
+    task, op_cls, sim, wbc, s = start_task("wipe", 1)
+    op = op_cls(task, wbc)
+    op.output(sim, s, np.zeros(3), arm_q=HOME_ARM_Q_RAD)  # its own command: home
+    moved = replace(s, arm_q=np.asarray(s.arm_q, float) + np.array([0.4, 0.3, -0.3, 0.0, 0.2, 0.0]), t_s=s.t_s + 1 / 15)
+    own = op.output(sim, moved, np.zeros(3), arm_q=HOME_ARM_Q_RAD).action[:6]
+    op.label_from_measured = True
+    label = op.output(sim, replace(moved, t_s=moved.t_s + 1 / 15), np.zeros(3), arm_q=HOME_ARM_Q_RAD).action[:6]
+    step = op.joint_speed_limit_rps / 15
+    np.testing.assert_allclose(own, HOME_ARM_Q_RAD, atol=1e-5)  # continues its own (never executed) path
+    # the label: one rate-limited step from where the policy's arm is, towards home
+    np.testing.assert_allclose(label, moved.arm_q + np.clip(HOME_ARM_Q_RAD - moved.arm_q, -step, step), atol=1e-5)
+
+
+def test_the_wiping_pregrasp_ends_when_the_hand_has_settled_not_on_a_timer(tmp_path):
+    from fwbc.data.stream import read_stream
+
+    rec = run_episode("wipe", 0, 20001, tmp_path, cameras=False)
+    assert rec.stage >= 2
+    st = read_stream(tmp_path / rec.stream)
+    dq = np.abs(st["arm_dq"]).max(axis=1)
+    v = np.hypot(*st["gt_base_vel"][:, :2].T)
+    before_pick = np.flatnonzero(st["stage"] < 2)
+    still_s = float(np.sum((dq[before_pick] < 0.05) & (v[before_pick] < 0.02))) / 200
+    # the operator's 1.5 s timed hold made ≥ 1.4 s of a motionless robot before the pick; what is left
+    # is the gripper closing on the eraser (a visible change) and the episode's first ticks
+    assert still_s < 1.1, still_s
+
+
+def test_the_wiping_operator_follows_the_eraser_not_its_clock(monkeypatch):
+    # DAgger: the policy drives, so the operator's phase must follow what happened to the eraser
+    import fwbc.teleop.wipe as wipe_op
+
+    task, op_cls, sim, wbc, s = start_task("wipe", 1)
+    op = op_cls(task, wbc)
+    op.goto("to_board", 0.0)  # thinks it carries the eraser, which still rests on the table
+    for k in range(5):
+        op.act(k / 15, s, sim)
+    assert op.state == "approach"  # 1/3 s without the eraser in the pads: pick it (again)
+    monkeypatch.setattr(wipe_op, "grasped", lambda sim, geoms: True)  # the policy grasped it meanwhile
+    for k in range(3):
+        op.act(1 + k / 15, s, sim)
+    assert op.state == "close"  # goes on from the grasp instead of labelling an open gripper

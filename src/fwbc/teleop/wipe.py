@@ -13,7 +13,7 @@ import numpy as np
 
 from fwbc.robot.interface import POLICY_HZ
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
-from fwbc.sim.tasks.base import base_pose
+from fwbc.sim.tasks.base import base_pose, grasped
 from fwbc.sim.tasks.wipe import Wipe
 from fwbc.teleop.operator import Operator, OperatorAction
 
@@ -43,6 +43,7 @@ class WipeOperator(Operator):
         self.path: list[np.ndarray] = []
         self.depth_m = 0.0  # hand depth past the nominal surface, found by feel
         self.surface_m: float | None = None  # the depth where the surface was felt last
+        self._held_frames = 0  # consecutive frames with the eraser in both pads (negative: not in them)
 
     def _raster(self, box) -> list[np.ndarray]:
         y0, y1, z0, z1 = box
@@ -85,6 +86,18 @@ class WipeOperator(Operator):
         lean_q = None  # upright, as the nominal board
         boxes = task.stain_boxes()
         if st == "start":
+            self.goto("approach", t)
+            st = self.state
+        # the world, not the clock, says where in the pick it is: a DAgger policy may have picked the
+        # eraser before the operator's own approach ended, or missed it; a human would go on, or retry
+        held = grasped(sim, task.eraser_geoms)
+        self._held_frames = max(self._held_frames, 0) + 1 if held else min(self._held_frames, 0) - 1
+        if st in ("approach", "pregrasp", "reach") and self._held_frames >= 3:
+            self.goto("close", t)
+            st = self.state
+        elif st in ("lift", "to_board", "press", "wipe") and self._held_frames <= -5:  # 1/3 s without it
+            if hasattr(self, "grip_xy"):
+                del self.grip_xy
             self.goto("approach", t)
             st = self.state
         pregrasp_w = np.array([er[0] - 0.12, ey, grasp_z])  # the hand behind the eraser
