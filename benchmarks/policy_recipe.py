@@ -18,7 +18,8 @@ Stages, each skipped when its output is complete (a killed run continues where i
    every round's folders for the base's budget (8000 steps) → ROOT/FORCE/agg{R} (fine-tuning a
    checkpoint for 2000 steps on the growing aggregate made every second round worse, docs/policy.md);
    `--demo-sets K` adds K - 1 more sets of 120 demonstrations (seeds 160, 260, …; ROOT/data2, …) to
-   this stage only (→ ROOT/FORCE/agg{R}_d{K}; the rounds are driven by the one-set lineage);
+   this stage only (→ ROOT/FORCE/agg{R}_d{K}; the rounds are driven by the one-set lineage); the last
+   round's own fine-tune is then not trained (nothing drives with it);
 5. closed-loop validation of every checkpoint on validation seeds 33000–33008 (door with closer,
    wiping; never test seeds) with the variant that uses this force source (`none` → `pi05`,
    `estimated` → `fwbc`, `gt` → `fwbc_gt`) → ROOT/FORCE/val_{stage}/; a summary table in
@@ -196,6 +197,8 @@ def main() -> None:
             ["--task", "wipe", "--seed", str(70 + r), "--max-seconds", str(a.wipe_seconds), *dagger],
         )
         rounds += [door, wipe]
+        if a.aggregate and r == a.rounds:  # the last round's data goes to the aggregate only
+            break
         train(home / f"round{r}", a.force, data, ROUND_STEPS, rounds, weights(prev))
         stage(f"round{r}")
         prev = home / f"round{r}"

@@ -67,24 +67,6 @@ def test_the_door_push_keeps_the_elbow_bent_so_the_load_is_seen_in_the_joint_tor
     np.testing.assert_allclose(fx, fx_true, atol=3.0)
 
 
-def test_a_dagger_label_starts_from_the_measured_arm_not_from_the_operators_own_last_command():
-    from dataclasses import replace
-
-    from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
-
-    task, op_cls, sim, wbc, s = start_task("wipe", 1)
-    op = op_cls(task, wbc)
-    op.output(sim, s, np.zeros(3), arm_q=HOME_ARM_Q_RAD)  # its own command: home
-    moved = replace(s, arm_q=np.asarray(s.arm_q, float) + np.array([0.4, 0.3, -0.3, 0.0, 0.2, 0.0]), t_s=s.t_s + 1 / 15)
-    own = op.output(sim, moved, np.zeros(3), arm_q=HOME_ARM_Q_RAD).action[:6]
-    op.label_from_measured = True
-    label = op.output(sim, replace(moved, t_s=moved.t_s + 1 / 15), np.zeros(3), arm_q=HOME_ARM_Q_RAD).action[:6]
-    step = op.joint_speed_limit_rps / 15
-    np.testing.assert_allclose(own, HOME_ARM_Q_RAD, atol=1e-5)  # continues its own (never executed) path
-    # the label: one rate-limited step from where the policy's arm is, towards home
-    np.testing.assert_allclose(label, moved.arm_q + np.clip(HOME_ARM_Q_RAD - moved.arm_q, -step, step), atol=1e-5)
-
-
 def test_the_wiping_pregrasp_ends_when_the_hand_has_settled_not_on_a_timer(tmp_path):
     from fwbc.data.stream import read_stream
 

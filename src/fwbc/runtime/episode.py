@@ -119,7 +119,6 @@ def run_episode(
 
             estimator = HSRForce.load(shipped("hsr_force"))
         stroke = sim.cfg.figures.arm.finger_stroke_m
-        op.label_from_measured = True  # label the states the policy visits from where its arm is
         actor = DAggerActor(PolicyActor(infer, infer.spec, wbc, stroke), OperatorActor(op, sim, wbc))
         actor.reset(hold_action(s, wbc, stroke))
     else:

@@ -75,9 +75,6 @@ class Operator:
         self._t_last: float | None = None
         self._last_ee: np.ndarray | None = None  # rate-limited E position target (m, in B)
         self._last_q: np.ndarray | None = None  # last arm target without the force offset (rad)
-        # DAgger relabelling: each label starts from the arm as measured (where the policy put it),
-        # not from the operator's own previous command, which it never executed
-        self.label_from_measured = False
 
     # ---- state machine helpers
     def goto(self, state: str, t: float) -> None:
@@ -139,10 +136,9 @@ class Operator:
         f = np.zeros(3) if force_b is None else np.asarray(force_b, float)
         dt = 1.0 / POLICY_HZ if self._t_last is None else max(s.t_s - self._t_last, 1.0 / sim.control_hz)
         self._t_last = s.t_s
-        measured = self._last_q is None or self.label_from_measured
-        q_start = np.asarray(s.arm_q, float) if measured else self._last_q
+        q_start = np.asarray(s.arm_q, float) if self._last_q is None else self._last_q
         if ee_pos_b is not None:
-            if self._last_ee is None or self.label_from_measured:
+            if self._last_ee is None:
                 self._last_ee = self.wbc.ee_pose_body(q_start).translation.copy()
             step = np.asarray(ee_pos_b, float) - self._last_ee
             n = float(np.linalg.norm(step))
