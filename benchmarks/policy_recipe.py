@@ -88,7 +88,9 @@ def weights(stage: Path) -> Path:
     return stage if (stage / "model.safetensors").exists() else stage / "last" / "pretrained_model"
 
 
-def validate(run_dir: Path, force: str, out: Path, smoke: bool = False, execution: list[str] | None = None) -> dict:
+def validate(
+    run_dir: Path, force: str, out: Path, smoke: bool = False, execution: list[str] | None = None, workers: int = 1
+) -> dict:
     variant = VARIANT[force]
     seeds = "33000" if smoke else VALIDATION_SEEDS
     run(
@@ -96,7 +98,7 @@ def validate(run_dir: Path, force: str, out: Path, smoke: bool = False, executio
         + (["--max-seconds", "3"] if smoke else [])
         + (execution or [])
         + ["--policies", f"{force}={weights(run_dir)}", "--out", str(out)]
-        + ["--no-videos", "--resume", "--quiet"]
+        + ["--no-videos", "--resume", "--quiet", "--workers", str(workers)]
     )
     rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines() if line.strip()]
     summary = {}
@@ -115,7 +117,7 @@ def main() -> None:
     ap.add_argument("--root", required=True)
     ap.add_argument("--force", choices=sorted(VARIANT))
     ap.add_argument("--data-only", action="store_true", help="collect the demonstrations and stop")
-    ap.add_argument("--workers", type=int, default=1, help="collection processes for --data-only")
+    ap.add_argument("--workers", type=int, default=1, help="processes for --data-only collection and for validation")
     ap.add_argument("--rounds", type=int, default=1, help="DAgger rounds")
     ap.add_argument("--wipe-seconds", type=float, default=40.0, help="cap of a DAgger wiping episode")
     ap.add_argument("--no-validation", action="store_true")
@@ -162,7 +164,7 @@ def main() -> None:
     def stage(name: str) -> None:  # validate each checkpoint as soon as it exists
         if not a.no_validation and (not a.validate or name in a.validate.split(",")):
             key = name + suffix
-            summary[key] = validate(home / name, a.force, home / f"val_{key}", a.smoke, execution)
+            summary[key] = validate(home / name, a.force, home / f"val_{key}", a.smoke, execution, a.workers)
             print(key, json.dumps(summary[key]), flush=True)
             if recipe.exists():  # stages another run (e.g. on the other core) validated meanwhile
                 latest = json.loads(recipe.read_text())
