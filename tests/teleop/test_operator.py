@@ -77,8 +77,8 @@ def test_the_wiping_pregrasp_ends_when_the_hand_has_settled_not_on_a_timer(tmp_p
     v = np.hypot(*st["gt_base_vel"][:, :2].T)
     before_pick = np.flatnonzero(st["stage"] < 2)
     still_s = float(np.sum((dq[before_pick] < 0.05) & (v[before_pick] < 0.02))) / 200
-    # the operator's 1.5 s timed hold made ≥ 1.4 s of a motionless robot before the pick; what is left
-    # is the gripper closing on the eraser (a visible change) and the episode's first ticks
+    # with the operator's former timed 1.5 s hold this seed had 1.455 s of a motionless robot before the
+    # pick; what is left (0.965 s) is the gripper closing on the eraser (a visible change) and the first ticks
     assert still_s < 1.1, still_s
 
 

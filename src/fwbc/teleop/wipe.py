@@ -44,6 +44,7 @@ class WipeOperator(Operator):
         self.depth_m = 0.0  # hand depth past the nominal surface, found by feel
         self.surface_m: float | None = None  # the depth where the surface was felt last
         self._held_frames = 0  # consecutive frames with the eraser in both pads (negative: not in them)
+        self.grip_xy: np.ndarray | None = None  # where the hand closed on the eraser (world, m)
 
     def _raster(self, box) -> list[np.ndarray]:
         y0, y1, z0, z1 = box
@@ -96,8 +97,7 @@ class WipeOperator(Operator):
             self.goto("close", t)
             st = self.state
         elif st in ("lift", "to_board", "press", "wipe") and self._held_frames <= -5:  # 1/3 s without it
-            if hasattr(self, "grip_xy"):
-                del self.grip_xy
+            self.grip_xy = None
             self.goto("approach", t)
             st = self.state
         pregrasp_w = np.array([er[0] - 0.12, ey, grasp_z])  # the hand behind the eraser
@@ -120,7 +120,7 @@ class WipeOperator(Operator):
                 self.goto("close", t)
             return self.output(sim, s, zero, ee_pos_b=target_b, gripper=OPEN)
         if st == "close":
-            if not hasattr(self, "grip_xy"):
+            if self.grip_xy is None:
                 self.grip_xy = np.array([er[0] + self.grasp_offset_m, er[1]])
             if self.elapsed(t) > 0.8:
                 self.goto("lift", t)
