@@ -119,6 +119,7 @@ def run_episode(
 
             estimator = HSRForce.load(shipped("hsr_force"))
         stroke = sim.cfg.figures.arm.finger_stroke_m
+        op.labelling = True
         actor = DAggerActor(PolicyActor(infer, infer.spec, wbc, stroke), OperatorActor(op, sim, wbc))
         actor.reset(hold_action(s, wbc, stroke))
     else:

@@ -71,6 +71,10 @@ class Operator:
         self.state = "start"
         self.t_state = 0.0
         self.done = False
+        # True while a policy drives and this operator only labels (DAgger): the robot is not where
+        # the operator's own timing would have put it, so phases that a timer or its own approach
+        # would end must end on where the robot is instead (WipeOperator)
+        self.labelling = False
         self.kp = np.asarray(task.sim.cfg.gains.arm_kp_nm_per_rad, float)  # the task is set up on its sim first
         self._t_last: float | None = None
         self._last_ee: np.ndarray | None = None  # rate-limited E position target (m, in B)

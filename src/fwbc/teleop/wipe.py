@@ -35,6 +35,13 @@ class WipeOperator(Operator):
     depth_limit_m = 0.08
     near_m = 0.06  # base this close to its standoff: the hand starts down to the pre-grasp pose
     approach_tol_m = 0.025  # base this close (and slower than 4 cm/s): stop, the arm reaches from here
+    # labelling a policy's states (DAgger, `labelling`): a policy that passes the standoff at 0.1–0.5
+    # m/s never meets the operator's own stop condition, so no pick was ever labelled; here the pick
+    # starts within `near_m` below this speed (the arm reaches the eraser from 6 cm off), goes back
+    # to the approach when the base drifts `label_lost_m` away, and closes only on the measured hand
+    label_start_speed_mps = 0.15
+    label_lost_m = 0.12
+    label_grasp_tol_m = 0.02
 
     def __init__(self, task, wbc, force: bool = True):
         super().__init__(task, wbc, force)
@@ -101,9 +108,15 @@ class WipeOperator(Operator):
             self.goto("approach", t)
             st = self.state
         pregrasp_w = np.array([er[0] - 0.12, ey, grasp_z])  # the hand behind the eraser
+        if st in ("pregrasp", "reach") and self.labelling and self.drive_to(sim, pick_base, 0.0)[1] > self.label_lost_m:
+            self.goto("approach", t)  # the policy drove off: approach again
+            st = self.state
         if st == "approach":
             u, dist = self.drive_to(sim, pick_base, 0.0)
-            if dist < self.approach_tol_m and np.linalg.norm(sim.data.qvel[0:2]) < 0.04:
+            speed = np.linalg.norm(sim.data.qvel[0:2])
+            if dist < self.approach_tol_m and speed < 0.04:
+                self.goto("pregrasp", t)
+            elif self.labelling and dist < self.near_m and speed < self.label_start_speed_mps:
                 self.goto("pregrasp", t)
             if dist < self.near_m:  # the last centimetres: the hand goes down behind the eraser meanwhile
                 return self.output(sim, s, u, ee_pos_b=self.ee_world_to_body(sim, pregrasp_w), gripper=OPEN)
@@ -116,7 +129,11 @@ class WipeOperator(Operator):
         if st == "reach":  # slide forward until the palm is on the eraser's back face
             a = min(1.0, self.elapsed(t) / 1.2)
             target_b = self.ee_world_to_body(sim, [er[0] - 0.12 + a * (0.12 + self.grasp_offset_m), er[1], grasp_z])
-            if (a >= 1.0 and self.arm_settled(s, target_b)) or self.elapsed(t) > 1.8:
+            if self.labelling:  # close when the policy's hand is on the eraser, however long that takes
+                ee_b = self.wbc.ee_pose_body(np.asarray(s.arm_q, float)).translation
+                if a >= 1.0 and float(np.linalg.norm(ee_b - target_b)) < self.label_grasp_tol_m:
+                    self.goto("close", t)
+            elif (a >= 1.0 and self.arm_settled(s, target_b)) or self.elapsed(t) > 1.8:
                 self.goto("close", t)
             return self.output(sim, s, zero, ee_pos_b=target_b, gripper=OPEN)
         if st == "close":
