@@ -96,3 +96,21 @@ def test_the_wiping_operator_follows_the_eraser_not_its_clock(monkeypatch):
     for k in range(3):
         op.act(1 + k / 15, s, sim)
     assert op.state == "close"  # goes on from the grasp instead of labelling an open gripper
+
+
+def test_the_wiping_labeller_starts_the_pick_where_a_policy_stops_and_restarts_when_it_drives_off():
+    # a policy that stops 4.5 cm short of the standoff never meets the operator's own stop (2.5 cm):
+    # as a DAgger labeller the operator starts its pick there, and re-approaches once the base is gone
+    task, op_cls, sim, wbc, s = start_task("wipe", 1)
+    ex, ey = task.eraser_xy0
+    own, labeller = op_cls(task, wbc), op_cls(task, wbc)
+    labeller.labelling = True
+    s = sim.reset(seed=1, base_xy_yaw=(ex - own.standoff_m - 0.045, ey, 0.0))
+    task.setup(sim)
+    for op in (own, labeller):
+        op.act(0.0, s, sim)
+    assert (own.state, labeller.state) == ("approach", "pregrasp")
+    s = sim.reset(seed=1, base_xy_yaw=(ex - own.standoff_m - 0.15, ey, 0.0))
+    task.setup(sim)
+    labeller.act(0.1, s, sim)
+    assert labeller.state == "approach"
