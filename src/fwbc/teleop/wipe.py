@@ -52,6 +52,11 @@ class WipeOperator(Operator):
         self.surface_m: float | None = None  # the depth where the surface was felt last
         self._held_frames = 0  # consecutive frames with the eraser in both pads (negative: not in them)
         self.grip_xy: np.ndarray | None = None  # where the hand closed on the eraser (world, m)
+        # demonstrations of the pick from where a policy stops, not only from the standoff (DART-like
+        # state coverage): the base stops this far off it (world x, y; m), the arm reaches the eraser
+        # from there; its own RNG, so the world's draws stay as they are
+        m = float(getattr(task, "pick_scatter_m", 0.0))
+        self.pick_offset_m = np.random.default_rng(task.p.seed + 7_919).uniform(-m, m, 2) if m > 0 else np.zeros(2)
 
     def _raster(self, box) -> list[np.ndarray]:
         y0, y1, z0, z1 = box
@@ -84,7 +89,7 @@ class WipeOperator(Operator):
         er = task.eraser_pos()
         grasp_z = task.table_top_m + task.eraser_half_m[2]
         ex, ey = task.eraser_xy0
-        pick_base = np.array([ex - self.standoff_m, ey])
+        pick_base = np.array([ex - self.standoff_m, ey]) + self.pick_offset_m
         inset = task.eraser_half_m[0] - self.grasp_offset_m  # E behind the eraser's front face
 
         def contact_x(z):  # E x with the eraser face on the nominal board

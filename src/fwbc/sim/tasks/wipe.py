@@ -59,6 +59,10 @@ class Wipe(Task):
             min_normal_force_n, 0, 0, "N", "cleaning needs at least this normal force", (0, 50)
         ),
         "max_normal_force_n": Param(max_normal_force_n, 0, 0, "N", "above this for 1 s the board is marked", (5, 200)),
+        # the demonstrator's, not the world's: > 0 scatters where its base stops for the pick (below)
+        "pick_scatter_m": Param(
+            0.0, 0, 0, "m", "operator's pick stop scattered within ± this in x and y (0: its standoff)", (0.0, 0.1)
+        ),
         **BASE_START_PARAMS,
     }
 
@@ -68,7 +72,7 @@ class Wipe(Task):
         self.board_x = self.draw("board_x_m")  # the face at the board's mid height
         self.lean_rad = self.draw("board_lean_rad")
         self.eraser_xy0 = np.array([self.board_x - 0.42 + self.draw("eraser_dx_m"), self.draw("eraser_y_m")])
-        for name in ("eraser_mass_kg", "min_normal_force_n", "max_normal_force_n"):
+        for name in ("eraser_mass_kg", "min_normal_force_n", "max_normal_force_n", "pick_scatter_m"):
             setattr(self, name, self.draw(name))
         variant = params.variant or "id"
         if variant == "eval":
