@@ -114,3 +114,13 @@ def test_the_wiping_labeller_starts_the_pick_where_a_policy_stops_and_restarts_w
     task.setup(sim)
     labeller.act(0.1, s, sim)
     assert labeller.state == "approach"
+
+
+def test_the_wiping_pick_scatter_moves_only_where_the_operator_stops():
+    plain, op_cls, _, wbc, _ = start_task("wipe", 5)
+    scattered, _, _, _, _ = start_task("wipe", 5, task_params=("pick_scatter_m=0.06",))
+    world = {k: v for k, v in plain.values.items() if k != "pick_scatter_m"}
+    assert world == {k: v for k, v in scattered.values.items() if k != "pick_scatter_m"}  # the world's draws
+    assert not np.any(op_cls(plain, wbc).pick_offset_m)
+    offset = op_cls(scattered, wbc).pick_offset_m
+    assert 0 < np.abs(offset).max() <= 0.06
