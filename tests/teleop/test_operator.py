@@ -110,6 +110,10 @@ def test_the_wiping_labeller_starts_the_pick_where_a_policy_stops_and_restarts_w
     for op in (own, labeller):
         op.act(0.0, s, sim)
     assert (own.state, labeller.state) == ("approach", "pregrasp")
+    for op in (own, labeller):  # the hand still home, 2 s into the slide onto the eraser
+        op.goto("reach", 0.0)
+        op.act(2.0, s, sim)
+    assert (own.state, labeller.state) == ("close", "reach")  # the labeller does not close around air
     s = sim.reset(seed=1, base_xy_yaw=(ex - own.standoff_m - 0.15, ey, 0.0))
     task.setup(sim)
     labeller.act(0.1, s, sim)

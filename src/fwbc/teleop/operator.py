@@ -107,11 +107,15 @@ class Operator:
         n = float(np.linalg.norm(d))
         return shoulder + d * (max_reach_m / n) if n > max_reach_m else np.asarray(pos_b, float)
 
+    def hand_error_m(self, s: ProprioSample, ee_target_b: np.ndarray) -> float:
+        """Distance (m) of the measured hand from `ee_target_b` (m, in B)."""
+        ee_b = self.wbc.ee_pose_body(np.asarray(s.arm_q, float)).translation
+        return float(np.linalg.norm(ee_b - np.asarray(ee_target_b, float)))
+
     def arm_settled(self, s: ProprioSample, ee_target_b: np.ndarray) -> bool:
         """The measured hand is at `ee_target_b` (m, in B) and the arm is still: a phase that waits for
         the hand ends on this, not on a timer (a still robot gives a policy no cue of elapsed time)."""
-        ee_b = self.wbc.ee_pose_body(np.asarray(s.arm_q, float)).translation
-        near = float(np.linalg.norm(ee_b - np.asarray(ee_target_b, float))) < self.settled_tol_m
+        near = self.hand_error_m(s, ee_target_b) < self.settled_tol_m
         return near and float(np.max(np.abs(s.arm_dq))) < self.settled_dq_radps
 
     def ee_world_to_body(self, sim: SimRobot, p_world: np.ndarray) -> np.ndarray:

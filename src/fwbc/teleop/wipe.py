@@ -55,7 +55,7 @@ class WipeOperator(Operator):
         # demonstrations of the pick from where a policy stops, not only from the standoff (DART-like
         # state coverage): the base stops this far off it (world x, y; m), the arm reaches the eraser
         # from there; its own RNG, so the world's draws stay as they are
-        m = float(getattr(task, "pick_scatter_m", 0.0))
+        m = float(task.pick_scatter_m)
         self.pick_offset_m = np.random.default_rng(task.p.seed + 7_919).uniform(-m, m, 2) if m > 0 else np.zeros(2)
 
     def _raster(self, box) -> list[np.ndarray]:
@@ -135,8 +135,7 @@ class WipeOperator(Operator):
             a = min(1.0, self.elapsed(t) / 1.2)
             target_b = self.ee_world_to_body(sim, [er[0] - 0.12 + a * (0.12 + self.grasp_offset_m), er[1], grasp_z])
             if self.labelling:  # close when the policy's hand is on the eraser, however long that takes
-                ee_b = self.wbc.ee_pose_body(np.asarray(s.arm_q, float)).translation
-                if a >= 1.0 and float(np.linalg.norm(ee_b - target_b)) < self.label_grasp_tol_m:
+                if a >= 1.0 and self.hand_error_m(s, target_b) < self.label_grasp_tol_m:
                     self.goto("close", t)
             elif (a >= 1.0 and self.arm_settled(s, target_b)) or self.elapsed(t) > 1.8:
                 self.goto("close", t)
