@@ -25,6 +25,10 @@ Stages, each skipped when its output is complete (a killed run continues where i
    `estimated` → `fwbc`, `gt` → `fwbc_gt`) → ROOT/FORCE/val_{stage}/; a summary table in
    ROOT/FORCE/recipe.json.
 
+`--augment SPEC` (e.g. `shift=4`, fwbc.policy.augment) and `--train-seed N` apply to every training
+stage and tag its name (`agg1_aug`, `base_s1`); a DAgger folder carries the tag of the checkpoint that
+drove it (none for a shipped `--base`), so variants of the training share what they can.
+
 Every variant gets the same data, seeds, steps and round plan. Run variants side by side on
 separate cores (`taskset -c N`, `OMP_NUM_THREADS=1`).
 """
@@ -68,11 +72,19 @@ def trained_steps(run_dir: Path) -> int:
     return int(json.loads(f.read_text())["step"]) if f.exists() else 0
 
 
-def train(run_dir: Path, force: str, data: Path, steps: int, extra: list[Path], pretrained: Path | None) -> None:
+def train(
+    run_dir: Path,
+    force: str,
+    data: Path,
+    steps: int,
+    extra: list[Path],
+    pretrained: Path | None,
+    more: list[str] | None = None,
+) -> None:
     if trained_steps(run_dir) >= steps:
         return
     args = ["policy", "train", "--preset", "small", "--force", force, "--data", str(data), "--out", str(run_dir)]
-    args += ["--steps", str(steps), "--batch", "16", "--ema-decay", "0.999", "--in-memory"]
+    args += ["--steps", str(steps), "--batch", "16", "--ema-decay", "0.999", "--in-memory", *(more or [])]
     args += ["--state-drop", STATE_DROP, "--save-every", "500"]
     if extra:
         args += ["--extra-data", *map(str, extra)]
@@ -128,6 +140,8 @@ def main() -> None:
     ap.add_argument("--noise-scale", type=float, default=None, help="validation: sampling noise scale")
     ap.add_argument("--n-action-steps", type=int, default=None, help="validation: actions executed per chunk")
     ap.add_argument("--validate", default="", help="only these stages, e.g. round1,round2 (default: every stage)")
+    ap.add_argument("--augment", default="", help="training image augmentation (stages tagged _aug), e.g. shift=4")
+    ap.add_argument("--train-seed", type=int, default=0, help="training seed (stages tagged _sN when not 0)")
     a = ap.parse_args()
     global BASE_EPISODES, BASE_STEPS, ROUND_STEPS, DAGGER_EPISODES
     if a.smoke:
@@ -181,15 +195,18 @@ def main() -> None:
                 )
             )
 
+    # a trained stage's name carries its training settings; a DAgger folder carries its driver's
+    tag = ("_aug" if a.augment else "") + (f"_s{a.train_seed}" if a.train_seed else "")
+    more = (["--augment", a.augment] if a.augment else []) + ["--seed", str(a.train_seed)]
     rounds: list[Path] = []
     if a.base:  # a shipped base (e.g. small_estimated_base) instead of training one
-        prev = shipped(a.base) if a.base in SHIPPED else Path(a.base)
+        prev, driver = (shipped(a.base) if a.base in SHIPPED else Path(a.base)), ""
     else:
-        train(home / "base", a.force, data, BASE_STEPS, [], None)
-        stage("base")
-        prev = home / "base"
+        train(home / f"base{tag}", a.force, data, BASE_STEPS, [], None, more)
+        stage(f"base{tag}")
+        prev, driver = home / f"base{tag}", tag
     for r in range(1, a.rounds + 1):
-        door, wipe = home / f"dagger{r}_door", home / f"dagger{r}_wipe"
+        door, wipe = home / f"dagger{r}_door{driver}", home / f"dagger{r}_wipe{driver}"
         dagger = ["--dagger", str(weights(prev))]
         door_cap = ["--max-seconds", "3"] if a.smoke else []
         collect(door, DAGGER_EPISODES["door"], ["--task", "door", "--seed", str(60 + r), *dagger, *door_cap])
@@ -201,12 +218,12 @@ def main() -> None:
         rounds += [door, wipe]
         if a.aggregate and r == a.rounds:  # the last round's data goes to the aggregate only
             break
-        train(home / f"round{r}", a.force, data, ROUND_STEPS, rounds, weights(prev))
-        stage(f"round{r}")
-        prev = home / f"round{r}"
+        train(home / f"round{r}{tag}", a.force, data, ROUND_STEPS, rounds, weights(prev), more)
+        stage(f"round{r}{tag}")
+        prev, driver = home / f"round{r}{tag}", tag
     if a.aggregate and rounds:
-        agg = f"agg{a.rounds}" + (f"_d{a.demo_sets}" if more_demos else "")
-        train(home / agg, a.force, data, BASE_STEPS, more_demos + rounds, None)
+        agg = f"agg{a.rounds}" + (f"_d{a.demo_sets}" if more_demos else "") + tag
+        train(home / agg, a.force, data, BASE_STEPS, more_demos + rounds, None, more)
         stage(agg)
 
 

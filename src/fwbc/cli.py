@@ -383,6 +383,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             num_workers=args.workers,
             ema_decay=args.ema_decay,
             in_memory=args.in_memory,
+            augment=args.augment,
             state_drop=tuple(n for n in args.state_drop.split(",") if n),
             extra_data=tuple(args.extra_data),
         )
@@ -609,6 +610,11 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--extra-data", nargs="*", default=[], help="more collect folders (DAgger rounds), same split rule")
     pt.add_argument("--in-memory", action="store_true", help="frames served from memory (CPU presets; same items)")
     pt.add_argument("--ema-decay", type=float, default=0.0, help="> 0: ship the weights' moving average (e.g. 0.999)")
+    pt.add_argument(
+        "--augment",
+        default="",
+        help="training image augmentation, e.g. shift=4,brightness=0.2,contrast=0.2 (fwbc.policy.augment)",
+    )
     pt.add_argument("--tokenizer", default=None, help="tokenizer name or local folder (pi05 preset: PaliGemma's)")
     pt.add_argument("--gradient-checkpointing", action="store_true", help="recompute activations (pi05 on one GPU)")
     pt.set_defaults(func=_policy_train)

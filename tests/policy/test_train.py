@@ -13,12 +13,15 @@ from fwbc.policy.train import load_policy
 def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys, monkeypatch):
     out = tmp_path / "runs" / "estimated"
     args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "4", "--save-every", "2"]
+    args += ["--augment", "shift=2,brightness=0.1"]
     assert main([*args, "--steps", "3"]) == 0
     state = json.loads((out / "last" / "training_state" / "training_step.json").read_text())
     assert state["step"] == 3
     first, _, _ = load_policy(out)
     assert main([*args, "--steps", "5"]) == 2  # an existing run is never overwritten silently
     assert "--resume" in capsys.readouterr().err
+    assert main([*args[:-2], "--steps", "5", "--resume"]) == 2  # resumed with other settings: refused
+    assert "augment='shift=2,brightness=0.1'" in capsys.readouterr().err
     assert main([*args, "--steps", "5", "--resume"]) == 0
     assert json.loads((out / "last" / "training_state" / "training_step.json").read_text())["step"] == 5
     log = [json.loads(line) for line in (out / "train_log.jsonl").read_text().splitlines()]

@@ -31,6 +31,7 @@ from safetensors.torch import load_file, load_model, save_file, save_model
 from tqdm import tqdm
 
 from fwbc.data.checkpoint import SHIPPED, shipped
+from fwbc.policy.augment import parse_augment
 from fwbc.policy.configuration_pi05_force import PI05ForceConfig, force_keys, small_config, tiny_config
 from fwbc.policy.data import PolicyDataset, split_episodes, train_stats
 
@@ -58,6 +59,7 @@ class TrainArgs:
     state_drop: tuple[str, ...] = ()  # observation.state names hidden from the policy (config.state_drop_dims)
     in_memory: bool = False  # serve frames from memory (PolicyDataset(in_memory=True)): CPU presets
     ema_decay: float = 0.0  # > 0: the checkpoint's weights are an exponential moving average (issue 14)
+    augment: str = ""  # training-time image augmentation, e.g. "shift=4,brightness=0.2" (fwbc.policy.augment)
     progress: bool = True
 
 
@@ -164,6 +166,7 @@ def save_checkpoint(
         "data": [str(d) for d in (args.data, *args.extra_data)],
         "ema_decay": args.ema_decay,
         "ema_updates": ema.updates if ema is not None else 0,
+        "augment": args.augment,
     }
     (tmp / "training_state" / "training_step.json").write_text(json.dumps(state, indent=2))
     final = out / "last"
@@ -249,6 +252,7 @@ def train(args: TrainArgs) -> Path:
     from fwbc.policy.modeling_pi05_force import PI05ForcePolicy, load_strict
     from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
 
+    augment = parse_augment(args.augment)  # a bad spec fails before any work
     out = Path(args.out)
     last = out / "last"
     if last.exists() and not args.resume:
@@ -263,10 +267,11 @@ def train(args: TrainArgs) -> Path:
     ema = None
     if args.resume and last.exists():
         state = json.loads((last / "training_state" / "training_step.json").read_text())
-        if (state["force"], state["preset"], state.get("ema_decay", 0.0)) != (args.force, args.preset, args.ema_decay):
+        was = (state["force"], state["preset"], state.get("ema_decay", 0.0), state.get("augment", ""))
+        if was != (args.force, args.preset, args.ema_decay, args.augment):
             raise ValueError(
                 f"{last} was trained with force={state['force']}, preset={state['preset']}, "
-                f"ema_decay={state.get('ema_decay', 0.0)}"
+                f"ema_decay={state.get('ema_decay', 0.0)}, augment={state.get('augment', '')!r}"
             )
         policy, _, _ = load_policy(last)
         cfg = policy.config
@@ -336,6 +341,7 @@ def train(args: TrainArgs) -> Path:
         raise ValueError(f"{args.data}: {len(ds)} training frames, fewer than one batch of {args.batch}")
     policy, optimizer, loader, scheduler = accelerator.prepare(policy, optimizer, loader, scheduler)
     torch.manual_seed(args.seed + start_step)  # flow-matching noise and time after a resume
+    aug_gen = torch.Generator().manual_seed(args.seed * 100_019 + start_step)
     clip = cfg.optimizer_grad_clip_norm
     step = start_step
     bar = tqdm(total=args.steps, initial=step, desc=f"train pi05_force ({args.force})", disable=not args.progress)
@@ -343,7 +349,7 @@ def train(args: TrainArgs) -> Path:
     losses: list[float] = []
     while step < args.steps:
         for batch in loader:
-            batch = pre(batch)
+            batch = pre(augment(batch, aug_gen))
             loss, _ = policy.forward(batch)
             accelerator.backward(loss)
             if clip and math.isfinite(clip):
