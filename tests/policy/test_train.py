@@ -22,7 +22,8 @@ def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys, monkeyp
     assert "--resume" in capsys.readouterr().err
     assert main([*args[:-2], "--steps", "5", "--resume"]) == 2  # resumed with other settings: refused
     assert "augment='shift=2,brightness=0.1'" in capsys.readouterr().err
-    assert main([*args, "--steps", "5", "--resume"]) == 0
+    respelled = [*args[:-1], "brightness=0.1, shift=2"]  # the same augmentation, spelled otherwise
+    assert main([*respelled, "--steps", "5", "--resume"]) == 0
     assert json.loads((out / "last" / "training_state" / "training_step.json").read_text())["step"] == 5
     log = [json.loads(line) for line in (out / "train_log.jsonl").read_text().splitlines()]
     assert [(r["start_step"], r["end_step"]) for r in log] == [(0, 3), (3, 5)]

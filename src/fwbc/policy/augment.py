@@ -17,7 +17,7 @@ inference. The spec string is parsed here (`parse_augment`) and stored in the tr
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
@@ -39,9 +39,6 @@ class ImageAugment:
     @property
     def active(self) -> bool:
         return self.shift_px > 0 or self.brightness > 0 or self.contrast > 0
-
-    def as_dict(self) -> dict:
-        return asdict(self)
 
     def __call__(self, batch: dict, generator: torch.Generator | None = None) -> dict:
         """A copy of `batch` with every image key augmented (other keys shared, not copied)."""

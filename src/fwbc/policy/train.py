@@ -267,8 +267,8 @@ def train(args: TrainArgs) -> Path:
     ema = None
     if args.resume and last.exists():
         state = json.loads((last / "training_state" / "training_step.json").read_text())
-        was = (state["force"], state["preset"], state.get("ema_decay", 0.0), state.get("augment", ""))
-        if was != (args.force, args.preset, args.ema_decay, args.augment):
+        was = (state["force"], state["preset"], state.get("ema_decay", 0.0), parse_augment(state.get("augment", "")))
+        if was != (args.force, args.preset, args.ema_decay, augment):  # the same augmentation, however spelled
             raise ValueError(
                 f"{last} was trained with force={state['force']}, preset={state['preset']}, "
                 f"ema_decay={state.get('ema_decay', 0.0)}, augment={state.get('augment', '')!r}"
