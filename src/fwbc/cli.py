@@ -11,6 +11,8 @@ import numpy as np
 from fwbc.data.checkpoint import shipped
 from fwbc.sim.config import PROFILES
 
+TE_HELP = "ACT's temporal ensembling with decay M (a chunk every frame; ACT uses 0.01)"
+
 
 def _record(args: argparse.Namespace) -> int:
     from fwbc.data.stream import read_stream
@@ -102,6 +104,7 @@ def _rollout(args: argparse.Namespace) -> int:
         variant=args.variant,
         progress=not args.quiet,
         rtc=args.rtc,
+        temporal_ensemble=args.temporal_ensemble,
         api_key=_read_api_key(args.api_key_file),
         faults=args.fault,
         noise_scale=args.noise_scale,
@@ -201,7 +204,12 @@ def _bench_success(args: argparse.Namespace) -> int:
         videos=not args.no_videos,
         max_seconds=args.max_seconds,
         task_params=_task_params(args),
-        inference={"n_action_steps": args.n_action_steps, "noise_scale": args.noise_scale, "rtc": args.rtc or None},
+        inference={
+            "n_action_steps": args.n_action_steps,
+            "noise_scale": args.noise_scale,
+            "rtc": args.rtc or None,
+            "temporal_ensemble": args.temporal_ensemble,
+        },
         progress=not args.quiet,
     )
     print((Path(args.out) / "table.md").read_text())
@@ -485,6 +493,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--n-action-steps", type=int, default=None, help="actions executed per chunk (default: config)")
     ro.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood")
     ro.add_argument("--rtc", action="store_true", help="real-time chunking (LeRobot's RTC guidance)")
+    ro.add_argument("--temporal-ensemble", type=float, default=None, metavar="M", help=TE_HELP)
     ro.add_argument("--api-key-file", default=None, help="API key for a ws:// policy server")
     ro.add_argument("--fault", default="", help="inject faults, e.g. torque_dropout,policy_stall_200 (docs/runtime.md)")
     ro.add_argument(
@@ -533,6 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument("--n-action-steps", type=int, default=None, help="actions executed per chunk, every policy row")
     bs.add_argument("--noise-scale", type=float, default=None, help="flow-matching noise scale (0 = deterministic)")
     bs.add_argument("--rtc", action="store_true", help="real-time chunking for every policy row")
+    bs.add_argument("--temporal-ensemble", type=float, default=None, metavar="M", help=TE_HELP + ", every policy row")
     _task_param_arg(bs)
     bs.add_argument("--quiet", action="store_true")
     bs.set_defaults(func=_bench_success)

@@ -60,7 +60,7 @@ def test_bench_resumes_refuses_other_settings_and_reports(tmp_path):
     with pytest.raises(ValueError, match="not"):
         sb.run_bench(*args, [1], out, trial=trial, videos=False, progress=False, max_seconds=5.0)
     # execution settings reach every trial, are kept in bench.json, and another value is refused
-    det = {"noise_scale": 0.0, "n_action_steps": 4}
+    det = {"noise_scale": 0.0, "n_action_steps": 4, "temporal_ensemble": 0.01}
     sb.run_bench(["pi05"], ["door"], [1], tmp_path / "det", trial=trial, videos=False, progress=False, inference=det)
     assert calls[-1][3] == det
     assert json.loads((tmp_path / "det" / "bench.json").read_text())["inference"] == det

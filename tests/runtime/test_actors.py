@@ -45,7 +45,39 @@ def test_latency_skips_actions_whose_time_passed():
         ex.push(np.zeros((15, 3)), 0.0, 0.0)
 
 
-def make_actor(latency_s, n_action_steps=8, chunk=None):
+def test_temporal_ensemble_weights_the_covering_chunks_as_act_does():
+    m = 0.5
+    ex = ChunkExecutor(fps=15, n_action_steps=8, ensemble_decay=m)
+    assert ex.n_action_steps == 1  # a chunk every frame
+    ex.reset(np.zeros(N_ACTION))
+    ex.push(ramp_chunk(start=0.0), t_obs_s=0.0, t_ready_s=0.0)
+    a, _ = ex.action_at(0.0)
+    assert a[0] == pytest.approx(0.0)  # one chunk: plain execution
+    ex.push(ramp_chunk(start=100.0), t_obs_s=1 / 15, t_ready_s=1 / 15)
+    a, src = ex.action_at(2 / 15)
+    # the old chunk at u = 2 (value 2), the new one at u = 1 (value 101); weights 1 and e^-m
+    w = np.exp(-m)
+    assert a[0] == pytest.approx((2.0 + w * 101.0) / (1 + w)) and "ensemble of 2" in src
+    # once the old chunk no longer covers t it drops out (u ≥ 14 for it, 13 for the new one)
+    a, src = ex.action_at(14 / 15 + 0.01)
+    assert a[0] == pytest.approx(100.0 + 13 + 0.15) and "ensemble of 1" in src
+    with pytest.raises(ValueError, match="finite"):
+        ChunkExecutor(ensemble_decay=float("nan"))
+
+
+def test_temporal_ensemble_with_equal_chunks_is_plain_execution():
+    plain, ens = ChunkExecutor(fps=15), ChunkExecutor(fps=15, ensemble_decay=0.01)
+    for ex in (plain, ens):
+        ex.reset(np.zeros(N_ACTION))
+    for k in range(5):  # the same trajectory, re-predicted every frame
+        t = k / 15
+        for ex in (plain, ens):
+            ex.push(ramp_chunk(start=float(k)), t_obs_s=t, t_ready_s=t)
+        for dt in (0.0, 0.03):
+            assert ens.action_at(t + dt)[0] == pytest.approx(plain.action_at(t + dt)[0])
+
+
+def make_actor(latency_s, n_action_steps=8, chunk=None, temporal_ensemble=None):
     calls = []
 
     def infer(obs):
@@ -53,7 +85,8 @@ def make_actor(latency_s, n_action_steps=8, chunk=None):
         return ramp_chunk() if chunk is None else chunk
 
     spec = PolicySpec("pi05_force", None, (), 16, 16, 15, n_action_steps, 15, "none")
-    actor = PolicyActor(infer, spec, WBC(), 0.04, latency_s=latency_s, n_action_steps=n_action_steps)
+    kw = {"latency_s": latency_s, "n_action_steps": n_action_steps, "temporal_ensemble": temporal_ensemble}
+    actor = PolicyActor(infer, spec, WBC(), 0.04, **kw)
     actor.reset(np.zeros(N_ACTION))
     return actor, calls
 
@@ -82,6 +115,10 @@ def test_queries_every_n_action_steps_frames_and_models_latency():
     assert all(abs(x["t_ready_s"] - x["t_obs_s"] - 0.25) < DT for x in q)
     # the next query goes out ceil(0.25·15) = 4 frames early, so chunks overlap instead of running dry
     assert np.allclose(np.diff(calls_slow)[1:] * 15, 8 - 4, atol=0.1)
+    ens, calls_ens = make_actor(latency_s=0.0, n_action_steps=8, temporal_ensemble=0.01)
+    out = run_frames(ens, 1.0)
+    assert np.allclose(np.diff(calls_ens) * 15, 1, atol=0.1)  # temporal ensembling: a query every frame
+    assert out[-1].action_source.startswith("ensemble of")
 
 
 def test_non_finite_chunk_is_not_executed():

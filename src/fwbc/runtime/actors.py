@@ -193,9 +193,26 @@ class ChunkExecutor:
     a robot). Past the chunk's last action its arm and gripper targets are held — never extrapolated —
     and its base command ramps linearly to zero over `base_stop_s` (a stalled policy must not keep
     the base driving blind); before the first chunk the hold action (the pose at reset, base still).
+
+    `ensemble_decay=m` turns on ACT's temporal ensembling: the policy is asked every frame
+    (`n_action_steps` is 1) and the action at t is the average of every arrived chunk that still
+    covers t, chunk j weighted exp(−m·j) with j = 0 the oldest (ACT's weights; m > 0 favours the
+    older predictions, m = 0 is a plain mean). A chunk that no longer covers t drops out; with one
+    chunk left this is plain execution.
     """
 
-    def __init__(self, fps: float = POLICY_HZ, n_action_steps: int = 8, base_stop_s: float = 0.3):
+    def __init__(
+        self,
+        fps: float = POLICY_HZ,
+        n_action_steps: int = 8,
+        base_stop_s: float = 0.3,
+        ensemble_decay: float | None = None,
+    ):
+        if ensemble_decay is not None and not math.isfinite(ensemble_decay):
+            raise ValueError(f"ensemble_decay must be a finite number, got {ensemble_decay}")
+        self.ensemble_decay = None if ensemble_decay is None else float(ensemble_decay)
+        if self.ensemble_decay is not None:
+            n_action_steps = 1  # temporal ensembling asks for a chunk every frame
         self.fps, self.n_action_steps, self.base_stop_s = float(fps), int(n_action_steps), float(base_stop_s)
         self.reset(np.zeros(N_ACTION))
 
@@ -204,6 +221,7 @@ class ChunkExecutor:
         self.active: Chunk | None = None
         self.pending: list[Chunk] = []
         self.history: list[Chunk] = []  # every chunk pushed this episode (the episode log keeps them)
+        self.ensemble: list[Chunk] = []  # arrived chunks still covering now (temporal ensembling)
         self._next_id = 0
 
     def push(self, actions: np.ndarray, t_obs_s: float, t_ready_s: float) -> Chunk:
@@ -233,6 +251,7 @@ class ChunkExecutor:
         if arrived:
             self.active = arrived[-1]
             self.pending = [c for c in self.pending if c.t_ready_s > t_s + 1e-12]
+            self.ensemble += arrived
         if self.active is None:
             return self.hold.copy(), "hold: no chunk yet"
         c = self.active
@@ -243,9 +262,23 @@ class ChunkExecutor:
             held_s = (u - last) / self.fps
             a[BASE_DIMS] *= max(0.0, 1.0 - held_s / self.base_stop_s)
             return a, f"hold: chunk {c.chunk_id} used up"
+        if self.ensemble_decay is None:
+            self.ensemble = [c]
+            return self._at(c, u), f"chunk {c.chunk_id} @ {u:.2f}"
+        # ACT's temporal ensemble over the arrived chunks that still cover t (the newest, c, does)
+        covering = [(e, (t_s - e.t_obs_s) * self.fps) for e in self.ensemble]
+        covering = [(e, ue) for e, ue in covering if ue < len(e.actions) - 1]
+        self.ensemble = [e for e, _ in covering]
+        w = np.exp(-self.ensemble_decay * np.arange(len(covering)))
+        a = sum(wj * self._at(e, max(ue, 0.0)) for wj, (e, ue) in zip(w, covering, strict=True)) / w.sum()
+        return a, f"ensemble of {len(covering)}, newest chunk {c.chunk_id} @ {u:.2f}"
+
+    @staticmethod
+    def _at(c: Chunk, u: float) -> np.ndarray:
+        """The chunk at fractional step u (0 ≤ u < H − 1), linear between neighbouring actions."""
         i = int(u)
         w = u - i
-        return (1 - w) * c.actions[i] + w * c.actions[i + 1], f"chunk {c.chunk_id} @ {u:.2f}"
+        return (1 - w) * c.actions[i] + w * c.actions[i + 1]
 
 
 def action_to_command(a: np.ndarray, wbc: WBC, stroke_m: float) -> WBCCommand:
@@ -280,10 +313,11 @@ class PolicyActor:
         stroke_m: float,
         latency_s: float | None = None,
         n_action_steps: int | None = None,
+        temporal_ensemble: float | None = None,
     ):
         self.infer, self.spec, self.wbc, self.stroke_m = infer, spec, wbc, stroke_m
         self.latency_s = latency_s
-        self.exec = ChunkExecutor(spec.fps, n_action_steps or spec.n_action_steps)
+        self.exec = ChunkExecutor(spec.fps, n_action_steps or spec.n_action_steps, ensemble_decay=temporal_ensemble)
         self.queries: list[dict] = []
         self._last_valid = None
         self.last_event = ""

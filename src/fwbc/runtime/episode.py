@@ -252,6 +252,7 @@ def rollout(
     latency_ms: float | None = None,
     max_seconds: float | None = None,
     n_action_steps: int | None = None,
+    temporal_ensemble: float | None = None,
     variant: str = "",
     episode: int = 0,
     config: SimConfig | None = None,
@@ -275,6 +276,8 @@ def rollout(
     from fwbc.compensation.chain import CompensationChain
     from fwbc.estimation.hsr_force import HSRForce
 
+    if rtc and temporal_ensemble is not None:
+        raise ValueError("choose one of RTC and temporal ensembling: both decide how consecutive chunks join")
     infer = infer or make_policy(policy, seed, rtc=rtc, api_key=api_key, noise_scale=noise_scale)
     spec = infer.spec
     task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config, task_params)
@@ -302,6 +305,7 @@ def rollout(
         sim.cfg.figures.arm.finger_stroke_m,
         latency_s=None if latency_ms is None else latency_ms / 1e3,
         n_action_steps=n_action_steps,
+        temporal_ensemble=temporal_ensemble,
     )
     actor.reset(hold_action(s, wbc, sim.cfg.figures.arm.finger_stroke_m))
     loop = ControlLoop(
@@ -331,6 +335,7 @@ def rollout(
         "seed": seed,
         "compensation": compensation,
         "rtc": bool(getattr(infer, "rtc", False)),
+        "temporal_ensemble": temporal_ensemble,
         "stage": res.stage,
         "stage_names": list(task.stage_names[: res.stage]),
         "stage_times_s": [round(t, 3) for t in res.stage_times_s],

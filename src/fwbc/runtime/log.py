@@ -157,3 +157,12 @@ def chunk_switch_jumps_rad(frames_path: str | os.PathLike) -> np.ndarray:
         new = [np.interp((t_ready[i] - t_obs[i]) * POLICY_HZ, steps, a[i][:, j]) for j in range(6)]
         out.append(np.abs(np.subtract(new, old)).sum())
     return np.array(out)
+
+
+def executed_frame_steps_rad(frames_path: str | os.PathLike) -> np.ndarray:
+    """From an episode's frames file: the executed arm targets' change from one 15 Hz frame to the
+    next (rad, summed over the six joints) — what the robot was asked to do, whatever the chunks'
+    joining rule (plain switches, RTC, temporal ensembling)."""
+    with np.load(frames_path) as fr:
+        a = fr["action"][:, :6].astype(np.float64)
+    return np.abs(np.diff(a, axis=0)).sum(axis=1)
