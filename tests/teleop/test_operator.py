@@ -128,3 +128,41 @@ def test_the_wiping_pick_scatter_moves_only_where_the_operator_stops():
     assert not np.any(op_cls(plain, wbc).pick_offset_m)
     offset = op_cls(scattered, wbc).pick_offset_m
     assert 0 < np.abs(offset).max() <= 0.06
+
+
+def test_the_door_labeller_grasps_where_a_policy_stops_and_follows_the_handle(monkeypatch):
+    # the door operator's own approach ends within 1.5 cm below 3 cm/s, which a policy never met: its
+    # DAgger labels were "arm home, gripper open" everywhere. As a labeller it starts the grasp 4.5 cm
+    # short, closes only on the measured hand, goes on from the policy's grasp, restarts when lost
+    import fwbc.teleop.door as door_op
+
+    task, op_cls, sim, wbc, s = start_task("door", 1)
+    g = task.handle_point_world(op_cls.grasp_along_bar_m, 0.0, 0.0)
+    own, labeller = op_cls(task, wbc), op_cls(task, wbc)
+    labeller.labelling = True
+    s = sim.reset(seed=1, base_xy_yaw=(g[0] - own.standoff_m - 0.045, g[1], 0.0))
+    task.setup(sim)
+    for op in (own, labeller):
+        op.act(0.0, s, sim)
+    assert (own.state, labeller.state) == ("approach", "pregrasp")
+    for op in (own, labeller):  # the hand still home, 2 s into the reach
+        op.goto("reach", 0.0)
+        op.act(2.0, s, sim)
+    assert (own.state, labeller.state) == ("close", "reach")  # the labeller does not close around air
+    monkeypatch.setattr(door_op, "grasped", lambda sim, geoms: True)  # the policy grasped the handle
+    for k in range(3):
+        labeller.act(3 + k / 15, s, sim)
+    assert labeller.state == "close"
+    labeller.act(4.0, s, sim)
+    assert labeller.state == "press"  # 0.8 s closed with the handle held: press
+    monkeypatch.setattr(door_op, "grasped", lambda sim, geoms: False)  # the policy let go
+    states = []
+    for k in range(5):
+        labeller.act(5 + k / 15, s, sim)
+        states.append(labeller.state)
+    assert states[:4] == ["press"] * 4 and states[4] == "pregrasp"  # 1/3 s lost: grasp again from here
+    labeller.goto("pregrasp", 6.0)
+    s = sim.reset(seed=1, base_xy_yaw=(g[0] - own.standoff_m - 0.2, g[1], 0.0))
+    task.setup(sim)
+    labeller.act(6.1, s, sim)
+    assert labeller.state == "approach"  # the policy drove off

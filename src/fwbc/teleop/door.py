@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
-from fwbc.sim.tasks.base import base_pose
+from fwbc.sim.tasks.base import base_pose, grasped
 from fwbc.sim.tasks.door import Door
 from fwbc.teleop.operator import Operator, OperatorAction
 
@@ -48,11 +48,24 @@ class DoorOperator(Operator):
     advance_mps = 0.12
     doorway_x_m = 0.22  # how far past the wall plane the base goes while the arm holds the door
     push_reach_m = 0.57  # E within this of the shoulder while pushing: the elbow stays bent (measured ≥ 0.43 rad)
+    # labelling a policy's states (DAgger, `labelling`): the operator's own approach ends only within
+    # 1.5 cm of its standoff below 3 cm/s, which a policy's base never met, so 98.5–100 % of the door's
+    # DAgger labels were "arm home, gripper open, drive to the standoff" — also with the policy's hand
+    # closed on the handle. As a labeller it starts the grasp within `near_m` below
+    # `label_start_speed_mps` (the arm reaches the handle from there), re-approaches when the base
+    # drifts `label_lost_m` away, closes only on the measured hand, goes on from a grasp the policy
+    # made, and starts again when the handle is lost (as WipeOperator)
+    near_m = 0.06
+    label_start_speed_mps = 0.15
+    label_lost_m = 0.12
+    label_grasp_tol_m = 0.02
+    label_regrasp_s = 3.0  # closed this long without the handle in the pads: start again
 
     def __init__(self, task, wbc, force: bool = True):
         super().__init__(task, wbc, force)
         self._best, self._t_best, self._advance = 0.0, 0.0, None  # push progress, set when the push starts
         self._cross_checked = False
+        self._held_frames = 0  # consecutive frames with the handle in both pads (negative: not in them)
 
     def _ee(self, sim, door: float, lever: float, back_m: float = 0.0):
         """E pose target in B for holding the handle at the given door and lever angles."""
@@ -64,6 +77,22 @@ class DoorOperator(Operator):
         pos, rot = base_pose(sim)
         return rot.T @ (p - pos), mat_to_quat_wxyz(rot.T @ r_w), rot.T @ normal
 
+    def _follow_the_world(self, t: float, sim, standoff: np.ndarray) -> str:
+        """As a DAgger labeller, the phase follows the world: a grasp the policy made, a handle it
+        lost, a base it drove off (the operator's own demonstrations never reach these states)."""
+        held = grasped(sim, self.task.handle_geoms)
+        self._held_frames = max(self._held_frames, 0) + 1 if held else min(self._held_frames, 0) - 1
+        st = self.state
+        if st in ("approach", "pregrasp", "reach") and self._held_frames >= 3:
+            self.goto("close", t)
+        elif st in ("press", "push") and self._held_frames <= -5:  # 1/3 s without the handle
+            self.goto("approach", t)
+        elif st == "close" and self._held_frames < 0 and self.elapsed(t) > self.label_regrasp_s:
+            self.goto("approach", t)
+        elif st in ("pregrasp", "reach") and self.drive_to(sim, standoff, 0.0)[1] > self.label_lost_m:
+            self.goto("approach", t)  # the policy drove off: approach again
+        return self.state
+
     def act(self, t, s, sim) -> OperatorAction:
         task: Door = self.task
         zero = np.zeros(3)
@@ -71,16 +100,25 @@ class DoorOperator(Operator):
         if st == "start":
             self.goto("approach", t)
             st = self.state
+        g = task.handle_point_world(self.grasp_along_bar_m, 0.0, 0.0)
+        standoff = np.array([g[0] - self.standoff_m, g[1]])
+        if self.labelling:
+            st = self._follow_the_world(t, sim, standoff)
         if st == "approach":
-            g = task.handle_point_world(self.grasp_along_bar_m, 0.0, 0.0)
-            u, dist = self.drive_to(sim, np.array([g[0] - self.standoff_m, g[1]]), 0.0)
-            if dist < 0.015 and np.linalg.norm(sim.data.qvel[0:2]) < 0.03:
+            u, dist = self.drive_to(sim, standoff, 0.0)
+            speed = np.linalg.norm(sim.data.qvel[0:2])
+            if dist < 0.015 and speed < 0.03:
+                self.goto("pregrasp", t)
+            elif self.labelling and dist < self.near_m and speed < self.label_start_speed_mps:
                 self.goto("pregrasp", t)
             return self.output(sim, s, u, arm_q=HOME_ARM_Q_RAD, gripper=OPEN)
         if st in ("pregrasp", "reach"):
             a = min(1.0, self.elapsed(t) / 1.2) if st == "reach" else 0.0
             pos, quat, _ = self._ee(sim, 0.0, 0.0, back_m=0.12 * (1 - a))
-            if self.elapsed(t) > (1.5 if st == "pregrasp" else 1.6):
+            if self.labelling and st == "reach":  # close when the policy's hand is at the handle
+                if a >= 1.0 and self.hand_error_m(s, pos) < self.label_grasp_tol_m:
+                    self.goto("close", t)
+            elif self.elapsed(t) > (1.5 if st == "pregrasp" else 1.6):
                 self.goto("reach" if st == "pregrasp" else "close", t)
             touch = sim.ground_truth().contact
             return self.output(
@@ -88,7 +126,7 @@ class DoorOperator(Operator):
             )
         if st == "close":
             pos, quat, _ = self._ee(sim, 0.0, 0.0)
-            if self.elapsed(t) > 0.8:
+            if self.elapsed(t) > 0.8 and (not self.labelling or self._held_frames > 0):
                 self.goto("press", t)
             return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, phase="touch")
         if st == "press":
