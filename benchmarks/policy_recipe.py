@@ -20,6 +20,9 @@ Stages, each skipped when its output is complete (a killed run continues where i
    `--demo-sets K` adds K - 1 more sets of 120 demonstrations (seeds 160, 260, …; ROOT/data2, …) to
    this stage only (→ ROOT/FORCE/agg{R}_d{K}; the rounds are driven by the one-set lineage); the last
    round's own fine-tune is then not trained (nothing drives with it);
+   `--drivers aggregate` (implies `--aggregate`): round r > 1 is driven by agg{r-1}, retrained from
+   scratch on the demonstrations + rounds 1..r-1 (→ ROOT/FORCE/agg{r-1}, its folders
+   dagger{r}_{task}_agg{r-1}), instead of by round r-1's fine-tune; no fine-tunes are trained;
 5. closed-loop validation of every checkpoint on validation seeds 33000–33008 (door with closer,
    wiping; never test seeds) with the variant that uses this force source (`none` → `pi05`,
    `estimated` → `fwbc`, `gt` → `fwbc_gt`) → ROOT/FORCE/val_{stage}/; a summary table in
@@ -142,7 +145,15 @@ def main() -> None:
     ap.add_argument("--validate", default="", help="only these stages, e.g. round1,round2 (default: every stage)")
     ap.add_argument("--augment", default="", help="training image augmentation (stages tagged _aug), e.g. shift=4")
     ap.add_argument("--train-seed", type=int, default=0, help="training seed (stages tagged _sN when not 0)")
+    ap.add_argument(
+        "--drivers",
+        choices=["finetune", "aggregate"],
+        default="finetune",
+        help="what drives round r > 1: the 2000-step fine-tune of round r-1, or agg{r-1} retrained from scratch",
+    )
     a = ap.parse_args()
+    if a.drivers == "aggregate":
+        a.aggregate = True
     global BASE_EPISODES, BASE_STEPS, ROUND_STEPS, DAGGER_EPISODES
     if a.smoke:
         BASE_EPISODES, BASE_STEPS, ROUND_STEPS, DAGGER_EPISODES = 6, 3, 2, {"door": 2, "wipe": 2}
@@ -218,6 +229,12 @@ def main() -> None:
         rounds += [door, wipe]
         if a.aggregate and r == a.rounds:  # the last round's data goes to the aggregate only
             break
+        if a.drivers == "aggregate":  # the next round is driven by a model retrained on everything so far
+            name = f"agg{r}{tag}"
+            train(home / name, a.force, data, BASE_STEPS, rounds, None, more)
+            stage(name)
+            prev, driver = home / name, f"_agg{r}{tag}"
+            continue
         train(home / f"round{r}{tag}", a.force, data, ROUND_STEPS, rounds, weights(prev), more)
         stage(f"round{r}{tag}")
         prev, driver = home / f"round{r}{tag}", tag
