@@ -209,6 +209,7 @@ def _bench_success(args: argparse.Namespace) -> int:
             "noise_scale": args.noise_scale,
             "rtc": args.rtc or None,
             "temporal_ensemble": args.temporal_ensemble,
+            "latency_ms": args.latency_ms,
         },
         progress=not args.quiet,
     )
@@ -543,6 +544,12 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument("--noise-scale", type=float, default=None, help="flow-matching noise scale (0 = deterministic)")
     bs.add_argument("--rtc", action="store_true", help="real-time chunking for every policy row")
     bs.add_argument("--temporal-ensemble", type=float, default=None, metavar="M", help=TE_HELP + ", every policy row")
+    bs.add_argument(
+        "--latency-ms",
+        type=float,
+        default=None,
+        help="fixed inference latency in sim time, every policy row (default: each query's measured wall time)",
+    )
     _task_param_arg(bs)
     bs.add_argument("--quiet", action="store_true")
     bs.set_defaults(func=_bench_success)

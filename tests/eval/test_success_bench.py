@@ -60,7 +60,7 @@ def test_bench_resumes_refuses_other_settings_and_reports(tmp_path):
     with pytest.raises(ValueError, match="not"):
         sb.run_bench(*args, [1], out, trial=trial, videos=False, progress=False, max_seconds=5.0)
     # execution settings reach every trial, are kept in bench.json, and another value is refused
-    det = {"noise_scale": 0.0, "n_action_steps": 4, "temporal_ensemble": 0.01}
+    det = {"noise_scale": 0.0, "n_action_steps": 4, "temporal_ensemble": 0.01, "latency_ms": 40.0}
     sb.run_bench(["pi05"], ["door"], [1], tmp_path / "det", trial=trial, videos=False, progress=False, inference=det)
     assert calls[-1][3] == det
     assert json.loads((tmp_path / "det" / "bench.json").read_text())["inference"] == det
@@ -119,6 +119,9 @@ def test_real_trials_in_process_and_in_workers_agree(tmp_path):
     assert hold["metrics"].keys() == rec["metrics"].keys()
     for k, v in rec["metrics"].items():  # torch's thread count may move the last bits of an action
         assert hold["metrics"][k] == (pytest.approx(v, abs=1e-3) if isinstance(v, float) else v)
+    # a fixed latency replaces the measured wall time of every query (the trial no longer depends on load)
+    fixed = sb.run_trial("pi05_hold", "door", 7, max_seconds=1.5, inference={"latency_ms": 40.0})
+    assert fixed["query"]["latency_ms_median"] == fixed["query"]["latency_ms_max"] == 40.0
 
 
 def test_estimate_quality_sweep_tables_and_plots_the_points(tmp_path):
