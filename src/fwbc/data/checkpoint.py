@@ -46,6 +46,9 @@ SHIPPED: dict[str, Path] = {
     "small_estimated_base": _PACKAGE / "policy" / "checkpoints" / "small_estimated_base",
     "small_none_round1": _PACKAGE / "policy" / "checkpoints" / "small_none_round1",
     "small_estimated_round1": _PACKAGE / "policy" / "checkpoints" / "small_estimated_round1",
+    # agg1 with the door labeller, training seed 0: the driver of the next DAgger round (it reaches the
+    # handle; door Push 4 / 27 validation seeds), not a better policy than round 1 (docs/policy.md)
+    "small_estimated_agg1L": _PACKAGE / "policy" / "checkpoints" / "small_estimated_agg1L",
 }
 
 
