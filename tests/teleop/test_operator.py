@@ -160,9 +160,39 @@ def test_the_door_labeller_grasps_where_a_policy_stops_and_follows_the_handle(mo
     for k in range(5):
         labeller.act(5 + k / 15, s, sim)
         states.append(labeller.state)
-    assert states[:4] == ["press"] * 4 and states[4] == "pregrasp"  # 1/3 s lost: grasp again from here
+    assert states[:4] == ["press"] * 4 and states[4] == "reach"  # 1/3 s lost: grasp again from here
+    assert labeller._direct  # straight from the measured hand, not via home and the pre-grasp pose
     labeller.goto("pregrasp", 6.0)
     s = sim.reset(seed=1, base_xy_yaw=(g[0] - own.standoff_m - 0.2, g[1], 0.0))
     task.setup(sim)
     labeller.act(6.1, s, sim)
     assert labeller.state == "approach"  # the policy drove off
+
+
+def test_the_door_labeller_labels_a_grasp_where_the_policys_hand_already_hovers_at_the_handle():
+    # a policy whose open hand hovers a few cm from the handle, its base 8 cm off the standoff, got
+    # "arm home, drive to the standoff" and "pull back to the pre-grasp" labels from the door labeller
+    # (benchmarks/dagger_hover_labels.py); it is now labelled to reach the grasp from where the hand is
+    import dataclasses
+
+    task, op_cls, sim, wbc, s = start_task("door", 1)
+    g = task.handle_point_world(op_cls.grasp_along_bar_m, 0.0, 0.0)
+    labeller = op_cls(task, wbc)
+    labeller.labelling = True
+    s = sim.reset(seed=1, base_xy_yaw=(g[0] - labeller.standoff_m - 0.08, g[1], 0.0))
+    task.setup(sim)
+    labeller.act(0.0, s, sim)
+    assert labeller.state == "approach"  # the hand is home: 8 cm off, the labeller drives on
+    grasp_b, quat_b, _ = labeller._ee(sim, 0.0, 0.0)
+    q_near = wbc.solve_arm_ik(np.asarray(s.arm_q, float), grasp_b - np.array([0.04, 0.0, 0.0]), quat_b)
+    s_near = dataclasses.replace(s, t_s=s.t_s + 1 / 15, arm_q=q_near)  # the hand 4 cm in front of the grasp
+    assert 0.03 < labeller.hand_error_m(s_near, grasp_b) < labeller.label_hand_near_m
+    a = labeller.act(1 / 15, s_near, sim).action
+    assert labeller.state == "reach" and a[6] > 0.03  # reach with the gripper open, not home
+    label_ee_b = wbc.ee_pose_body(a[:6]).translation
+    hand_ee_b = wbc.ee_pose_body(q_near).translation
+    # the label moves from the measured hand towards the grasp point (rate-limited), not back
+    assert np.linalg.norm(label_ee_b - grasp_b) < np.linalg.norm(hand_ee_b - grasp_b) - 0.005
+    q_at = wbc.solve_arm_ik(q_near, grasp_b, quat_b)
+    labeller.act(2 / 15, dataclasses.replace(s, t_s=s.t_s + 2 / 15, arm_q=q_at), sim)
+    assert labeller.state == "close"  # the measured hand is at the grasp point: close

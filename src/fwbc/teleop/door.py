@@ -54,18 +54,33 @@ class DoorOperator(Operator):
     # closed on the handle. As a labeller it starts the grasp within `near_m` below
     # `label_start_speed_mps` (the arm reaches the handle from there), re-approaches when the base
     # drifts `label_lost_m` away, closes only on the measured hand, goes on from a grasp the policy
-    # made, and starts again when the handle is lost (as WipeOperator)
+    # made, and starts again when the handle is lost (as WipeOperator). Starting again was a full
+    # approach (one "arm home" frame, 1.5 s of the pre-grasp pose 12 cm in front of the handle, the
+    # reach): where the policy's open hand hovered 3–10 cm from the handle, 25–28 % of the labels said
+    # "arm home" and 10–14 % "pull back" (benchmarks/dagger_hover_labels.py), against "go and grasp"
+    # in the demonstrations. So a grasp that failed or a handle that was lost is grasped again straight
+    # from where the measured hand is (`_regrasp`), and a policy whose hand is already within
+    # `label_hand_near_m` of the grasp pose is labelled to grasp, not to drive its base to the standoff
     near_m = 0.06
     label_start_speed_mps = 0.15
     label_lost_m = 0.12
     label_grasp_tol_m = 0.02
     label_regrasp_s = 3.0  # closed this long without the handle in the pads: start again
+    label_hand_near_m = 0.10
 
     def __init__(self, task, wbc, force: bool = True):
         super().__init__(task, wbc, force)
         self._best, self._t_best, self._advance = 0.0, 0.0, None  # push progress, set when the push starts
         self._cross_checked = False
         self._held_frames = 0  # consecutive frames with the handle in both pads (negative: not in them)
+        self._direct = False  # labelling: the reach goes straight from the measured hand to the grasp
+
+    def _regrasp(self, t: float) -> None:
+        """Labelling: reach the grasp pose again from where the policy's arm is (the label's arm
+        trajectory restarts from the measured arm, then moves at the operator's own speed)."""
+        self.goto("reach", t)
+        self._direct = True
+        self._last_q = self._last_ee = None
 
     def _ee(self, sim, door: float, lever: float, back_m: float = 0.0):
         """E pose target in B for holding the handle at the given door and lever angles."""
@@ -77,7 +92,7 @@ class DoorOperator(Operator):
         pos, rot = base_pose(sim)
         return rot.T @ (p - pos), mat_to_quat_wxyz(rot.T @ r_w), rot.T @ normal
 
-    def _follow_the_world(self, t: float, sim, standoff: np.ndarray) -> str:
+    def _follow_the_world(self, t: float, s, sim, standoff: np.ndarray) -> str:
         """As a DAgger labeller, the phase follows the world: a grasp the policy made, a handle it
         lost, a base it drove off (the operator's own demonstrations never reach these states)."""
         held = grasped(sim, self.task.handle_geoms)
@@ -86,11 +101,19 @@ class DoorOperator(Operator):
         if st in ("approach", "pregrasp", "reach") and self._held_frames >= 3:
             self.goto("close", t)
         elif st in ("press", "push") and self._held_frames <= -5:  # 1/3 s without the handle
-            self.goto("approach", t)
+            self._regrasp(t)
         elif st == "close" and self._held_frames < 0 and self.elapsed(t) > self.label_regrasp_s:
-            self.goto("approach", t)
+            self._regrasp(t)
         elif st in ("pregrasp", "reach") and self.drive_to(sim, standoff, 0.0)[1] > self.label_lost_m:
             self.goto("approach", t)  # the policy drove off: approach again
+            self._direct = False
+        elif (
+            st in ("approach", "pregrasp")
+            and self.drive_to(sim, standoff, 0.0)[1] < self.label_lost_m
+            and np.linalg.norm(sim.data.qvel[0:2]) < self.label_start_speed_mps
+            and self.hand_error_m(s, self._ee(sim, 0.0, 0.0)[0]) < self.label_hand_near_m
+        ):
+            self._regrasp(t)  # the policy's hand is at the handle already: grasp from there
         return self.state
 
     def act(self, t, s, sim) -> OperatorAction:
@@ -103,7 +126,7 @@ class DoorOperator(Operator):
         g = task.handle_point_world(self.grasp_along_bar_m, 0.0, 0.0)
         standoff = np.array([g[0] - self.standoff_m, g[1]])
         if self.labelling:
-            st = self._follow_the_world(t, sim, standoff)
+            st = self._follow_the_world(t, s, sim, standoff)
         if st == "approach":
             u, dist = self.drive_to(sim, standoff, 0.0)
             speed = np.linalg.norm(sim.data.qvel[0:2])
@@ -113,7 +136,7 @@ class DoorOperator(Operator):
                 self.goto("pregrasp", t)
             return self.output(sim, s, u, arm_q=HOME_ARM_Q_RAD, gripper=OPEN)
         if st in ("pregrasp", "reach"):
-            a = min(1.0, self.elapsed(t) / 1.2) if st == "reach" else 0.0
+            a = (1.0 if self._direct else min(1.0, self.elapsed(t) / 1.2)) if st == "reach" else 0.0
             pos, quat, _ = self._ee(sim, 0.0, 0.0, back_m=0.12 * (1 - a))
             if self.labelling and st == "reach":  # close when the policy's hand is at the handle
                 if a >= 1.0 and self.hand_error_m(s, pos) < self.label_grasp_tol_m:
