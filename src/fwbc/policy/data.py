@@ -123,12 +123,15 @@ def train_stats(meta, hf_dataset, train_episodes: list[int], more: list[tuple] =
 
     cols: dict[str, list[np.ndarray]] = {k: [] for k in NORMALISED_KEYS}
     for hf, eps in [(hf_dataset, train_episodes), *more]:
+        # LeRobot's torch transform formats whole rows (it decodes every image to read one column):
+        # the plain numpy view reads the columns alone, ≈ 10× faster
+        hf = hf.with_format("numpy", columns=["episode_index", *NORMALISED_KEYS])
         ep = np.asarray(hf["episode_index"]).reshape(-1)
         sel = np.isin(ep, np.asarray(eps))
         if not sel.any():
             raise PolicyDataError(f"no frames in training episodes {eps[:5]}…")
         for key in NORMALISED_KEYS:
-            cols[key].append(np.stack([np.asarray(x, np.float64) for x in hf[key]])[sel])
+            cols[key].append(np.asarray(hf[key], np.float64)[sel])
     stats = {k: dict(v) for k, v in meta.stats.items()}
     for key in NORMALISED_KEYS:
         stats[key] = get_feature_stats(np.concatenate(cols[key]), axis=0, keepdims=False)

@@ -26,6 +26,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 from safetensors.torch import load_file, load_model, save_file, save_model
 from tqdm import tqdm
@@ -234,14 +235,16 @@ def _force_histories(ds: PolicyDataset, cfg: PI05ForceConfig) -> tuple[torch.Ten
             vals = torch.cat([torch.from_numpy(f["interaction_gt"]) for f in eps]).float()
             mask = torch.cat([torch.from_numpy(f["interaction_gt_mask"]) for f in eps]).bool()
         return vals, mask
-    col = ds.lerobot.hf_dataset  # only the training episodes
+    # only the training episodes; the numpy view reads these columns without decoding the images
+    keys = ["fwbc_episode"] if cfg.force_source == "estimated" else [vk, mk]  # the estimate is not a column
+    col = ds.lerobot.hf_dataset.with_format("numpy", columns=keys)
     if cfg.force_source == "estimated":
-        episodes = {int(e) for e in torch.stack(list(col["fwbc_episode"])).flatten()}
+        episodes = {int(e) for e in np.asarray(col["fwbc_episode"]).flatten()}
         vals = torch.cat([torch.from_numpy(ds.est[e][0]) for e in sorted(episodes)])
         mask = torch.cat([torch.from_numpy(ds.est[e][1]) for e in sorted(episodes)])
     else:
-        vals = torch.stack([torch.as_tensor(x) for x in col[vk]]).float().reshape(-1, cfg.force_k, cfg.force_channels)
-        mask = torch.stack([torch.as_tensor(x) for x in col[mk]]).bool().reshape(-1, cfg.force_k)
+        vals = torch.from_numpy(np.asarray(col[vk])).float().reshape(-1, cfg.force_k, cfg.force_channels)
+        mask = torch.from_numpy(np.asarray(col[mk])).bool().reshape(-1, cfg.force_k)
     return vals, mask
 
 
@@ -273,9 +276,11 @@ def train(args: TrainArgs) -> Path:
                 f"{last} was trained with force={state['force']}, preset={state['preset']}, "
                 f"ema_decay={state.get('ema_decay', 0.0)}, augment={state.get('augment', '')!r}"
             )
+        start_step = int(state["step"])
+        if start_step >= args.steps:  # already finished: nothing to load or train
+            return last
         policy, _, _ = load_policy(last)
         cfg = policy.config
-        start_step = int(state["step"])
         if args.ema_decay > 0:  # the loaded weights are the average: it resumes as the EMA, raw weights underneath
             ema = WeightEMA(policy, args.ema_decay, int(state["ema_updates"]))
             raw = str(last / "training_state" / "raw_model.safetensors")
