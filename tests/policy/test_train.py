@@ -25,6 +25,7 @@ def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys, monkeyp
     respelled = [*args[:-1], "brightness=0.1, shift=2"]  # the same augmentation, spelled otherwise
     assert main([*respelled, "--steps", "5", "--resume"]) == 0
     assert json.loads((out / "last" / "training_state" / "training_step.json").read_text())["step"] == 5
+    assert main([*respelled, "--steps", "5", "--resume"]) == 0  # already finished: returns, trains nothing
     log = [json.loads(line) for line in (out / "train_log.jsonl").read_text().splitlines()]
     assert [(r["start_step"], r["end_step"]) for r in log] == [(0, 3), (3, 5)]
     resumed, _, _ = load_policy(out)
