@@ -76,6 +76,7 @@ def _collect(args: argparse.Namespace) -> int:
         dagger=args.dagger,
         ray_address=args.ray,
         max_seconds=args.max_seconds,
+        inject_noise=args.inject_noise,
     )
     ok = sum(r["success"] for r in rows)
     print(f"{args.out}: {len(rows)} episodes, {ok} reached all five stages")
@@ -476,6 +477,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="a policy drives while the operator labels each frame (DAgger data; docs/policy.md)",
     )
     c.add_argument("--max-seconds", type=float, default=None, help="cap each episode below its task's time limit")
+    c.add_argument(
+        "--inject-noise",
+        default="",
+        metavar="SPEC",
+        help="DART demonstrations: noise on the operator's executed command, its clean action recorded, "
+        "e.g. arm=0.04,base=0.05,yaw=0.1[,tau=0.5,block=1,duty=0.5] (docs/policy.md)",
+    )
     _task_param_arg(c)
     c.set_defaults(func=_collect)
 

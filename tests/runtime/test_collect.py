@@ -243,3 +243,50 @@ def test_max_seconds_caps_every_episode_and_is_a_setting(tmp_path):
         collect(out, task="touch", episodes=2, seed=1, cameras=False, export=False, resume=True, progress=False)
     with pytest.raises(ValueError, match="max-seconds"):
         collect(tmp_path / "bad", task="touch", episodes=1, cameras=False, progress=False, max_seconds=0)
+
+
+def test_dart_demonstration_executes_noise_and_records_the_clean_action(tmp_path):
+    from fwbc.data.collect import load_frames
+    from fwbc.runtime.actors import NoiseInjection
+
+    noise = NoiseInjection.parse("arm=0.04,base=0.05,yaw=0.1,duty=1")
+    kw = dict(cameras=False, max_seconds=3.0)
+    plain = run_episode("door", 0, 11, tmp_path / "op", **kw)
+    dart = run_episode("door", 0, 11, tmp_path / "dart", noise=noise, **kw)
+    again = run_episode("door", 0, 11, tmp_path / "again", noise=noise, **kw)
+    fr, st = load_frames(tmp_path / "dart" / dart.frames), read_stream(tmp_path / "dart" / dart.stream)
+    np.testing.assert_array_equal(fr["action"], load_frames(tmp_path / "again" / again.frames)["action"])  # per seed
+    assert not np.array_equal(fr["action"], load_frames(tmp_path / "op" / plain.frames)["action"])
+    end = np.minimum(fr["tick"][1:] - 1, len(st["t_s"]) - 1)  # the last tick of each frame: its action is reached
+    free = np.asarray(st["phase"])[end] == "free"
+    assert free.sum() > 20
+    off = np.asarray(st["base_cmd_nom"])[end] - fr["action"][:-1, 7:10]  # executed minus recorded
+    sd = off[free][10:].std(axis=0)  # after the first frames' ramp
+    assert np.all(sd > 0.3 * np.array([0.05, 0.05, 0.1])) and np.all(sd < 2 * np.array([0.05, 0.05, 0.1]))
+    arm_off = np.asarray(st["arm_q_des"])[end] - fr["action"][:-1, 0:6]
+    assert 0.01 < arm_off[free][10:].std() < 0.08  # the arm target carries the noise too
+    # the recorded arm label is the operator's own rate-limited plan: smoother than what was executed
+    label, executed = fr["action"][:-1, 0:6][free], np.asarray(st["arm_q_des"])[end][free]
+    step = lambda x: np.abs(np.diff(x, axis=0)).sum(axis=1).mean()  # noqa: E731
+    assert step(label) < 0.7 * step(executed)
+    with pytest.raises(ValueError, match="inject-noise"):
+        NoiseInjection.parse("arm=0.04,speed=1")
+    with pytest.raises(ValueError, match="duty"):
+        NoiseInjection.parse("arm=0.04,duty=2")
+    assert not NoiseInjection.parse("").active
+    with pytest.raises(ValueError, match="dagger"):
+        collect(tmp_path / "bad", task="door", episodes=1, dagger="tiny_none", inject_noise="arm=0.04", progress=False)
+    out = tmp_path / "dart_folder"
+    collect(out, task="touch", episodes=1, cameras=False, export=False, progress=False, max_seconds=0.5)
+    with pytest.raises(ValueError, match="different settings"):  # a resume may not add noise
+        collect(
+            out,
+            task="touch",
+            episodes=1,
+            cameras=False,
+            export=False,
+            resume=True,
+            progress=False,
+            max_seconds=0.5,
+            inject_noise="arm=0.04",
+        )

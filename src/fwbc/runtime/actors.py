@@ -114,6 +114,95 @@ class OperatorActor(_FrameActor):
         return self._command(t_s, action, self.phase, self.force, "operator")
 
 
+@dataclass(frozen=True)
+class NoiseInjection:
+    """DART (Laskey et al. 2017): the operator demonstrates while its *executed* command carries
+    temporally correlated noise and the recorded action is its clean command, so the data holds the
+    operator's corrections from states just off its own path, labelled by its own state machine (the
+    arm label is its plan, which starts from its own last command, not from the perturbed arm).
+    Per dimension an Ornstein–Uhlenbeck process (s.d. `arm_rad` on each joint target, `base_mps` on
+    vx and vy, `yaw_rps` on ωz, correlation time `tau_s`), gated in blocks of `block_s` that are on
+    with probability `duty` (the clean blocks let the operator's convergence checks pass), and only in
+    the operator's free-motion phase (never during contact, where the task's force is the point)."""
+
+    arm_rad: float = 0.0
+    base_mps: float = 0.0
+    yaw_rps: float = 0.0
+    tau_s: float = 0.5
+    block_s: float = 1.0
+    duty: float = 0.5
+
+    FIELDS = {  # spec name → field
+        "arm": "arm_rad",
+        "base": "base_mps",
+        "yaw": "yaw_rps",
+        "tau": "tau_s",
+        "block": "block_s",
+        "duty": "duty",
+    }
+
+    @classmethod
+    def parse(cls, spec: str) -> NoiseInjection:
+        """'arm=0.04,base=0.05,yaw=0.1[,tau=0.5,block=1,duty=0.5]' → NoiseInjection; '' → none."""
+        kw = {}
+        for part in filter(None, (p.strip() for p in spec.split(","))):
+            name, _, value = part.partition("=")
+            if name not in cls.FIELDS or not value:
+                raise ValueError(f"--inject-noise: {part!r} is not one of {', '.join(f'{k}=X' for k in cls.FIELDS)}")
+            kw[cls.FIELDS[name]] = float(value)
+        out = cls(**kw)
+        if min(out.arm_rad, out.base_mps, out.yaw_rps) < 0 or not (out.tau_s > 0 and out.block_s > 0):
+            raise ValueError(f"--inject-noise: s.d.s must be ≥ 0 and tau, block > 0, got {spec!r}")
+        if not 0 <= out.duty <= 1:
+            raise ValueError(f"--inject-noise: duty must be in [0, 1], got {out.duty}")
+        return out
+
+    @property
+    def active(self) -> bool:
+        return self.duty > 0 and max(self.arm_rad, self.base_mps, self.yaw_rps) > 0
+
+    def spec(self) -> str:
+        return ",".join(f"{k}={getattr(self, v):g}" for k, v in self.FIELDS.items())
+
+
+class NoisyOperatorActor(OperatorActor):
+    """The operator with DART noise on what is executed (`NoiseInjection`); the recorded action
+    (`TickCommand.action`) is the operator's clean one. Deterministic per `seed`."""
+
+    def __init__(self, operator, sim, wbc: WBC, noise: NoiseInjection, seed: int):
+        super().__init__(operator, sim, wbc)
+        self.noise, self.rng = noise, np.random.default_rng(seed)
+        self.sd = np.zeros(N_ACTION)
+        self.sd[0:6], self.sd[7:9], self.sd[9] = noise.arm_rad, noise.base_mps, noise.yaw_rps
+        self.decay = math.exp(-1.0 / (POLICY_HZ * noise.tau_s))
+        self.ou = np.zeros(N_ACTION)
+        self.gate, self.block_end_s = 0.0, -1.0
+
+    def _noise(self, t_s: float, free: bool) -> np.ndarray:
+        """This frame's offset: the OU state times a gate that ramps over 3 frames (no step in the target)."""
+        if t_s >= self.block_end_s:
+            self.block_end_s = t_s + self.noise.block_s
+            self.block_on = bool(self.rng.random() < self.noise.duty)
+        self.ou = self.decay * self.ou + math.sqrt(1 - self.decay**2) * self.rng.standard_normal(N_ACTION)
+        target = 1.0 if (free and self.block_on) else 0.0
+        self.gate += float(np.clip(target - self.gate, -1 / 3, 1 / 3))
+        return self.gate * self.sd * self.ou
+
+    def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
+        self._start(k, s)
+        if k == 0:
+            self.ou[:], self.gate, self.block_end_s = 0.0, 0.0, -1.0
+        if obs is None:
+            return self._command(t_s, None, self.phase, self.force, "operator+noise")
+        out = self.op.act(s.t_s, s, self.sim)
+        clean = np.asarray(out.action, np.float32)
+        self.phase, self.force = out.phase, np.asarray(out.force_intent_b, float)
+        executed = clean.astype(np.float64) + self._noise(t_s, out.phase == "free")
+        run = self._command(t_s, executed, self.phase, self.force, "operator+noise")
+        run.action = clean  # recorded: the clean label
+        return run
+
+
 class ReplayActor(_FrameActor):
     """A recorded episode's 15 Hz actions, executed exactly as the operator's were (`fwbc rollout
     --replay`); done at the recorded episode's last tick."""

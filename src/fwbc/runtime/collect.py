@@ -21,6 +21,7 @@ from fwbc.data.collect import (
     write_manifest,
 )
 from fwbc.data.pool import map_unordered
+from fwbc.runtime.actors import NoiseInjection
 from fwbc.runtime.episode import run_episode
 from fwbc.runtime.tasks import TASKS
 
@@ -84,17 +85,23 @@ def collect(
     dagger: str | None = None,
     ray_address: str | None = None,
     max_seconds: float | None = None,
+    inject_noise: str = "",
 ) -> list[dict]:
     """Run the plan's missing episodes (in `workers` processes when > 1, or as Ray tasks with
     `ray_address`: a cluster address, or "local"; OUT must then be a folder every node sees) and export the LeRobot
     dataset. Every finished episode is in manifest.jsonl at once (a crash loses only the episodes in
     progress); at the end the manifest is rewritten in episode order, so the folder is the same,
     file for file, whatever the number of workers. `max_seconds` caps each episode below its task's
-    time limit (DAgger rounds: a policy that stalls would otherwise fill the round with one state)."""
+    time limit (DAgger rounds: a policy that stalls would otherwise fill the round with one state).
+    `inject_noise` (a `NoiseInjection` spec): DART demonstrations, the operator's executed command
+    perturbed and its clean action recorded."""
     if max_seconds is not None and not max_seconds > 0:
         raise ValueError(f"--max-seconds must be > 0, got {max_seconds}")
     if workers < 1:
         raise ValueError(f"--workers must be ≥ 1, got {workers}")
+    noise = NoiseInjection.parse(inject_noise)  # a bad spec fails before any work
+    if noise.active and dagger:
+        raise ValueError("--inject-noise perturbs the operator's own demonstrations; with --dagger the policy drives")
     out = Path(out_dir)
     plan = plan_episodes(task, mix, episodes, seed)
     done = read_manifest(out)
@@ -111,11 +118,13 @@ def collect(
         "task_params": list(task_params),
         "dagger": str(dagger or ""),
         "max_seconds": max_seconds,
+        "inject_noise": noise.spec() if noise.active else "",
     }
     meta_path = out / "collect.json"
     if resume and meta_path.exists():
         old = json.loads(meta_path.read_text())
-        defaults = {"task_params": [], "dagger": "", "max_seconds": None}  # keys older folders do not have
+        # keys older folders do not have
+        defaults = {"task_params": [], "dagger": "", "max_seconds": None, "inject_noise": ""}
         if {k: old.get(k, defaults.get(k)) for k in meta} != meta:
             raise ValueError(f"{out}: --resume with different settings than the first run: {old} vs {meta}")
     out.mkdir(parents=True, exist_ok=True)
@@ -124,7 +133,7 @@ def collect(
         stray.unlink()
     have = {row["episode"] for row in done}
     todo = [
-        (ep, name, ep_seed, out, cameras, image_px, variant, tuple(task_params), dagger, max_seconds)
+        (ep, name, ep_seed, out, cameras, image_px, variant, tuple(task_params), dagger, max_seconds, noise)
         for ep, name, ep_seed in plan
         if ep not in have
     ]
@@ -158,7 +167,7 @@ def collect(
 
 
 def _one_episode(job) -> EpisodeSummary:
-    ep, name, ep_seed, out, cameras, image_px, variant, task_params, dagger, max_seconds = job
+    ep, name, ep_seed, out, cameras, image_px, variant, task_params, dagger, max_seconds, noise = job
     return run_episode(
         name,
         ep,
@@ -170,4 +179,5 @@ def _one_episode(job) -> EpisodeSummary:
         task_params=task_params,
         dagger=dagger,
         max_seconds=max_seconds,
+        noise=noise if noise.active else None,
     )

@@ -16,6 +16,8 @@ from fwbc.data.collect import EpisodeSummary
 from fwbc.runtime.actors import (
     DAggerActor,
     LocalPolicy,
+    NoiseInjection,
+    NoisyOperatorActor,
     OperatorActor,
     PolicyActor,
     ReplayActor,
@@ -77,6 +79,7 @@ def run_episode(
     task_params=(),
     dagger=None,
     max_seconds: float | None = None,
+    noise: NoiseInjection | None = None,
 ) -> EpisodeSummary:
     """One scripted-operator episode, written as `stream/ep_N.parquet` + `frames/ep_N.npz`.
     With an `estimator` its live estimate is logged too (stream `tau_ext_hat`, frames
@@ -86,7 +89,9 @@ def run_episode(
     `compensation` is the demonstrator's `support` (collection), `off`, or the shipped chain (`on`);
     `wbc_config` e.g. the odometry-hold WBC. `replay` (F, 16): execute these actions instead of the
     operator (the same seed reproduces the recorded episode). `dagger`: a policy (checkpoint, shipped
-    name or an `infer` callable with a `spec`) drives while the operator labels (`DAggerActor`)."""
+    name or an `infer` callable with a `spec`) drives while the operator labels (`DAggerActor`).
+    `noise`: DART — the operator's executed command carries this noise, its clean action is recorded
+    (`NoisyOperatorActor`)."""
     task, op_cls, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config, task_params)
     op = op_cls(task, wbc, force=force)  # a recording's scenario sets itself up here (e.g. the payload)
     chain = None
@@ -122,6 +127,11 @@ def run_episode(
         op.labelling = True
         actor = DAggerActor(PolicyActor(infer, infer.spec, wbc, stroke), OperatorActor(op, sim, wbc))
         actor.reset(hold_action(s, wbc, stroke))
+    elif noise is not None and noise.active:
+        if getattr(op, "rate", "frame") == "tick":
+            raise ValueError(f"--inject-noise: {task_name} is a scripted recording, not a demonstration")
+        op.labelling = True  # it must recover from where the noise put the robot (close on the measured hand, regrasp)
+        actor = NoisyOperatorActor(op, sim, wbc, noise, [seed, episode, 0xDA27])
     else:
         actor = operator_actor(op, sim, wbc)
     if getattr(op, "rate", "frame") == "tick" and compensation == "support":
