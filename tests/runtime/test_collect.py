@@ -273,6 +273,8 @@ def test_dart_demonstration_executes_noise_and_records_the_clean_action(tmp_path
         NoiseInjection.parse("arm=0.04,speed=1")
     with pytest.raises(ValueError, match="duty"):
         NoiseInjection.parse("arm=0.04,duty=2")
+    with pytest.raises(ValueError, match="finite"):
+        NoiseInjection.parse("arm=nan")
     assert not NoiseInjection.parse("").active
     with pytest.raises(ValueError, match="dagger"):
         collect(tmp_path / "bad", task="door", episodes=1, dagger="tiny_none", inject_noise="arm=0.04", progress=False)

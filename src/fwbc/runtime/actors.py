@@ -151,6 +151,8 @@ class NoiseInjection:
                 raise ValueError(f"--inject-noise: {part!r} is not one of {', '.join(f'{k}=X' for k in cls.FIELDS)}")
             kw[cls.FIELDS[name]] = float(value)
         out = cls(**kw)
+        if not all(math.isfinite(v) for v in kw.values()):
+            raise ValueError(f"--inject-noise: values must be finite, got {spec!r}")
         if min(out.arm_rad, out.base_mps, out.yaw_rps) < 0 or not (out.tau_s > 0 and out.block_s > 0):
             raise ValueError(f"--inject-noise: s.d.s must be ≥ 0 and tau, block > 0, got {spec!r}")
         if not 0 <= out.duty <= 1:
@@ -169,14 +171,14 @@ class NoisyOperatorActor(OperatorActor):
     """The operator with DART noise on what is executed (`NoiseInjection`); the recorded action
     (`TickCommand.action`) is the operator's clean one. Deterministic per `seed`."""
 
-    def __init__(self, operator, sim, wbc: WBC, noise: NoiseInjection, seed: int):
+    def __init__(self, operator, sim, wbc: WBC, noise: NoiseInjection, seed: int | list[int]):
         super().__init__(operator, sim, wbc)
         self.noise, self.rng = noise, np.random.default_rng(seed)
         self.sd = np.zeros(N_ACTION)
         self.sd[0:6], self.sd[7:9], self.sd[9] = noise.arm_rad, noise.base_mps, noise.yaw_rps
         self.decay = math.exp(-1.0 / (POLICY_HZ * noise.tau_s))
         self.ou = np.zeros(N_ACTION)
-        self.gate, self.block_end_s = 0.0, -1.0
+        self.gate, self.block_end_s, self.block_on = 0.0, -1.0, False
 
     def _noise(self, t_s: float, free: bool) -> np.ndarray:
         """This frame's offset: the OU state times a gate that ramps over 3 frames (no step in the target)."""
