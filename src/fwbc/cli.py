@@ -395,6 +395,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             in_memory=args.in_memory,
             augment=args.augment,
             state_drop=tuple(n for n in args.state_drop.split(",") if n),
+            memory=tuple(n for n in args.memory.split(",") if n),
             extra_data=tuple(args.extra_data),
         )
     )
@@ -631,6 +632,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--state-drop",
         default="",
         help="observation.state names hidden from the policy, e.g. base_nom_prev_vx,base_nom_prev_vy,base_nom_prev_wz",
+    )
+    pt.add_argument(
+        "--memory",
+        default="",
+        help="memory features appended to the state: gripper_held (has the gripper held something this episode)",
     )
     pt.add_argument("--extra-data", nargs="*", default=[], help="more collect folders (DAgger rounds), same split rule")
     pt.add_argument("--in-memory", action="store_true", help="frames served from memory (CPU presets; same items)")

@@ -1,7 +1,9 @@
-"""The one episode listing over a dataset folder and its subfolders; a truncated manifest is refused."""
+"""The one episode listing over a dataset folder and its subfolders; a truncated manifest is refused.
+The frames' gripper latch (observation.gripper_held)."""
 
 import json
 
+import numpy as np
 import pytest
 
 from fwbc.data.collect import DatasetFileError, list_episodes
@@ -29,3 +31,17 @@ def test_lists_a_folder_and_optionally_its_subfolders(tmp_path):
     (tmp_path / "a" / "manifest.jsonl").write_text('{"episode": 2, "task": "to')
     with pytest.raises(DatasetFileError, match="truncated"):
         list_episodes(tmp_path, subfolders=True)
+
+
+def test_gripper_held_latches_after_a_held_grasp_and_not_on_a_passing_close():
+    from fwbc.data.collect import GRIPPER_HELD_FRAMES, GripperHeldLatch, gripper_held_sequence
+
+    open_m, eraser_m, empty_m = 0.04, 0.023, 0.0
+    passing = [open_m] * 5 + [0.02] + [empty_m] * 20  # an empty close crosses the band in one frame
+    assert not gripper_held_sequence(passing).any()
+    short = [open_m] * 3 + [eraser_m] * (GRIPPER_HELD_FRAMES - 1) + [open_m] * 5
+    assert not gripper_held_sequence(short).any()
+    held = gripper_held_sequence([open_m] * 3 + [eraser_m] * GRIPPER_HELD_FRAMES + [open_m] * 5)
+    assert held[: 3 + GRIPPER_HELD_FRAMES - 1].sum() == 0 and held[3 + GRIPPER_HELD_FRAMES - 1 :].all()  # and stays
+    latch = GripperHeldLatch()
+    assert [latch.update(q) for q in [np.nan] * 20] == [0.0] * 20  # NaN readings never latch

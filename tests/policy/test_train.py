@@ -217,6 +217,30 @@ def test_state_drop_hides_the_named_dimensions_from_the_state_tokens(policy_data
     assert not torch.equal(a["observation.language.tokens"], pre(moved)["observation.language.tokens"])
 
 
+def test_memory_gripper_held_reaches_the_state_tokens_and_the_prompt_still_fits(policy_dataset, tmp_path):
+    out = tmp_path / "memory"
+    args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "4", "--force", "none"]
+    assert main([*args, "--steps", "1", "--memory", "bogus"]) == 2  # unknown names are refused
+    assert main([*args, "--steps", "1", "--memory", "gripper_held", "--in-memory"]) == 0
+    policy, pre, _ = load_policy(out)
+    assert policy.config.memory_features == ["gripper_held"]
+    from fwbc.data.collect import MEMORY_KEY
+    from fwbc.policy.data import PolicyDataset
+
+    item = PolicyDataset(policy_dataset, 15, progress=False, with_estimated=False)[5]
+    batch = {k: (v.unsqueeze(0) if isinstance(v, torch.Tensor) else [v]) for k, v in item.items()}
+    held = {**batch, MEMORY_KEY: torch.ones(1, 1)}
+    free = {**batch, MEMORY_KEY: torch.zeros(1, 1)}
+    a, b = pre(held), pre(free)
+    assert not torch.equal(a["observation.language.tokens"], b["observation.language.tokens"])
+    for x in (a, b):  # the prompt with one more state number is not truncated: padding is left over
+        assert not bool(x["observation.language.attention_mask"][0, -1])
+    with pytest.raises(KeyError, match="gripper_held"):
+        pre({k: v for k, v in batch.items() if k != MEMORY_KEY})
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        pre({**batch, MEMORY_KEY: torch.full((1, 1), float("nan"))})
+
+
 def test_extra_data_folders_train_together_with_their_own_splits(policy_dataset, tmp_path):
     import shutil
 

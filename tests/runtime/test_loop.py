@@ -120,3 +120,16 @@ def test_state_holds_the_previous_nominal_command_never_the_supported_one():
         np.testing.assert_allclose(state_base, nom, atol=1e-6)
         supported += np.abs(exe - nom).max() > 5e-3
     assert supported > 10  # the support was active on frames, and the state did not see it
+
+
+def test_the_loops_latch_is_the_datasets_over_the_recorded_frames(tmp_path):
+    """The door operator grasps the handle by ≈ 8 s: the loop's latch (recorded with each frame)
+    equals the dataset's recomputation from the frames' gripper_q, and it has latched."""
+    from fwbc.data.collect import gripper_held_sequence
+    from fwbc.runtime.episode import run_episode
+
+    run_episode("door", 0, 11, tmp_path, cameras=False, max_seconds=10.0)
+    with np.load(tmp_path / "frames" / "ep_000000.npz") as fr:
+        loop_latch, state = fr["gripper_held"], fr["state"]
+    np.testing.assert_array_equal(loop_latch, gripper_held_sequence(state[:, 6]))
+    assert loop_latch[0] == 0.0 and loop_latch[-1] == 1.0

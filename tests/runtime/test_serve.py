@@ -155,3 +155,23 @@ def test_big_frame_idle_client_and_api_key(server):
         assert RemotePolicy(f"ws://127.0.0.1:{keyed.port}", api_key="s3cret").spec.chunk_size == 15
     finally:
         keyed.stop()
+
+
+def test_a_memory_policy_asks_for_gripper_held_and_refuses_it_out_of_range(server):
+    from dataclasses import replace
+
+    from fwbc.runtime.serve import BadRequest, observation_keys, parse_observation
+
+    spec = replace(server.spec, memory=("gripper_held",))
+    assert "observation/gripper_held" in observation_keys(spec)
+    req = good_request(spec)
+    req["observation/gripper_held"] = np.array([1.0], np.float32)
+    o, _ = parse_observation(req, spec)
+    assert o.gripper_held == 1.0
+    for bad in (np.array([1.5], np.float32), np.array([np.nan], np.float32), np.array([1.0, 0.0], np.float32)):
+        with pytest.raises(BadRequest, match="gripper_held"):
+            parse_observation({**req, "observation/gripper_held": bad}, spec)
+    with pytest.raises(BadRequest, match="gripper_held"):
+        parse_observation({k: v for k, v in req.items() if k != "observation/gripper_held"}, spec)
+    with pytest.raises(BadRequest, match="unknown keys"):  # a policy without memory does not take it
+        parse_observation(req, server.spec)

@@ -83,6 +83,39 @@ class EpisodeSummary:
     dagger: str = ""  # the policy that drove while the operator labelled (DAgger), if any
 
 
+MEMORY_KEY = "observation.gripper_held"  # (1,) per frame; the only memory feature (`--memory`)
+# fingers stopped by something between the pads: open is 0.04 m, an empty close ≈ 0; the eraser
+# holds them at 0.023 m, the door handle at 0.010 m (the demonstrations' frames)
+GRIPPER_HELD_Q_M = (0.005, 0.035)
+GRIPPER_HELD_FRAMES = 8  # ≈ 0.5 s at 15 Hz; a close or an opening crosses the band within a frame
+
+
+class GripperHeldLatch:
+    """`observation.gripper_held`: 1.0 from the 15 Hz frame on which the gripper has held something
+    for `GRIPPER_HELD_FRAMES` frames in a row, until the episode ends; 0.0 before. From the gripper
+    encoder alone, so a real robot has it too. Why: one frame cannot tell wiping's pre-grasp (robot at
+    the eraser, gripper open, hand going down) from the moment after Place (the same scene; only the
+    stains on the board differ), and the policies drove away from the eraser before ever picking it
+    (docs/policy.md). The same function serves the dataset (`gripper_held_sequence`) and the loop
+    (fwbc.runtime.loop)."""
+
+    def __init__(self):
+        self.run, self.held = 0, False
+
+    def update(self, gripper_q_m: float) -> float:
+        lo, hi = GRIPPER_HELD_Q_M
+        q = float(gripper_q_m)
+        self.run = self.run + 1 if lo < q < hi else 0  # NaN is outside the band
+        self.held = self.held or self.run >= GRIPPER_HELD_FRAMES
+        return float(self.held)
+
+
+def gripper_held_sequence(gripper_q_m: np.ndarray) -> np.ndarray:
+    """The latch over one episode's frames (gripper_q of each 15 Hz frame, in order)."""
+    latch = GripperHeldLatch()
+    return np.array([latch.update(q) for q in np.asarray(gripper_q_m, float).reshape(-1)], np.float32)
+
+
 def body_height_m(leg_q: np.ndarray, fig) -> float:
     lg = fig.legs
     ext = [-leg_fk_sagittal(leg_q[3 * i + 1], leg_q[3 * i + 2], lg.thigh_m, lg.shank_m)[1] for i in range(4)]

@@ -25,6 +25,7 @@ from fwbc.interaction.buffer import HISTORY_K
 
 FORCE_SOURCES = ("estimated", "gt", "none")
 SIZE_PRESETS = ("pi05", "tiny")
+MEMORY_FEATURES = ("gripper_held",)  # batch key observation.<name>, shape (1,), in [0, 1]
 INTERACTION_PREFIX = f"{OBS_STR}.interaction"
 TINY_TOKENIZER = "fwbc:tiny"  # resolved to the tokenizer bundled with fwbc (fwbc.policy.tokenizer)
 
@@ -66,6 +67,9 @@ class PI05ForceConfig(PI05Config):
     inference_noise_scale: float = 1.0
     # observation.state dimensions zeroed after normalisation (set from `state_drop` names at training)
     state_drop_dims: list[int] = field(default_factory=list)
+    # memory features appended to the normalised state as ±1 (`observation.gripper_held`: has the
+    # gripper held something this episode; fwbc.data.collect.GripperHeldLatch), from `--memory`
+    memory_features: list[str] = field(default_factory=list)
     # names of the action dimensions grouped for evaluation (set from the dataset by fwbc)
     action_groups: dict[str, list[int]] = field(default_factory=dict)
 
@@ -75,6 +79,9 @@ class PI05ForceConfig(PI05Config):
             raise ValueError(f"size_preset must be one of {SIZE_PRESETS}, got {self.size_preset!r}")
         if self.force_source not in FORCE_SOURCES:
             raise ValueError(f"force_source must be one of {FORCE_SOURCES}, got {self.force_source!r}")
+        unknown = sorted(set(self.memory_features) - set(MEMORY_FEATURES))
+        if unknown:
+            raise ValueError(f"memory_features: unknown {unknown}; known {list(MEMORY_FEATURES)}")
         if not 0.0 <= self.inference_noise_scale <= 1.0:
             raise ValueError(f"inference_noise_scale must be in [0, 1], got {self.inference_noise_scale}")
         if self.force_k < 1 or self.force_channels < 1 or self.force_n_tokens < 1:

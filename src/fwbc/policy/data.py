@@ -8,6 +8,8 @@ Frames come from the folder's LeRobotDataset v3 (`DIR/lerobot`, LeRobot's reader
   summarised as [s, Δs], and `histories_at(frame time)` takes the K samples at or before the frame
   (the same batch twin of the runtime buffer). Computed once per folder and estimator and cached in
   `DIR/interaction_est/<estimator>.npz`.
+Each frame also carries `observation.gripper_held` (`fwbc.data.collect.GripperHeldLatch` over
+the episode's frames up to it, the loop's own latch), read by policies trained with `--memory`.
 Episodes are split by episode index: the last `heldout_fraction` are held out.
 """
 
@@ -23,7 +25,7 @@ import torch
 from tqdm import tqdm
 
 from fwbc.data.checkpoint import shipped
-from fwbc.data.collect import CAMERAS, load_frames, read_manifest
+from fwbc.data.collect import CAMERAS, MEMORY_KEY, gripper_held_sequence, load_frames, read_manifest
 from fwbc.data.split import SPLITS, heldout_split
 from fwbc.data.stream import read_stream
 from fwbc.interaction.buffer import histories_at
@@ -91,6 +93,24 @@ def _load_episodes(root: Path, episodes: list[int] | None, progress: bool):
         eps.append(fr)
     starts = np.cumsum([0] + [len(f["action"]) for f in eps])[:-1]
     return eps, starts
+
+
+def gripper_held_by_episode(hf_dataset) -> dict[int, np.ndarray]:
+    """fwbc episode → `observation.gripper_held` of each of its frames (by frame index)."""
+    from fwbc.data.collect import STATE_NAMES
+
+    hf = hf_dataset.with_format("numpy", columns=["fwbc_episode", "frame_index", "observation.state"])
+    ep = np.asarray(hf["fwbc_episode"]).reshape(-1)
+    j = np.asarray(hf["frame_index"]).reshape(-1)
+    q = np.asarray(hf["observation.state"])[:, STATE_NAMES.index("gripper_q")]
+    out = {}
+    for e in np.unique(ep):
+        sel = np.flatnonzero(ep == e)
+        sel = sel[np.argsort(j[sel])]
+        if not np.array_equal(j[sel], np.arange(len(sel))):
+            raise PolicyDataError(f"episode {int(e)}: frame indices are not 0…{len(sel) - 1}")
+        out[int(e)] = gripper_held_sequence(q[sel])
+    return out
 
 
 def split_episodes(n_episodes: int, heldout_fraction: float = 0.2) -> tuple[list[int], list[int]]:
@@ -173,6 +193,7 @@ class PolicyDataset(torch.utils.data.Dataset):
         self.chunk_size = int(chunk_size)
         self.episodes = episodes  # LeRobot episode indices served (None: all)
         self.memory = _load_episodes(root, episodes, progress) if in_memory else None
+        self.gripper_held = gripper_held_by_episode(self.lerobot.hf_dataset)
 
     @property
     def meta(self):
@@ -203,9 +224,10 @@ class PolicyDataset(torch.utils.data.Dataset):
 
     def __getitem__(self, i: int) -> dict:
         item = self._memory_item(i) if self.memory is not None else self.lerobot[i]
+        ep, j = int(item["fwbc_episode"].reshape(-1)[0]), int(item["frame_index"])
+        item[MEMORY_KEY] = torch.tensor([self.gripper_held[ep][j]])
         if self.est is None:
             return item
-        ep, j = int(item["fwbc_episode"].reshape(-1)[0]), int(item["frame_index"])
         if ep not in self.est:
             raise PolicyDataError(f"frame {i}: episode {ep} has no estimated history")
         v, m = self.est[ep]

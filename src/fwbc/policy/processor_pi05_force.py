@@ -75,6 +75,39 @@ class StateDropProcessorStep(ObservationProcessorStep):
         return features
 
 
+@ProcessorStepRegistry.register("fwbc_memory_state_processor")
+@dataclass
+class MemoryStateProcessorStep(ObservationProcessorStep):
+    """Append the memory features (`observation.<name>`, each (1,) in [0, 1]) to the normalised
+    `observation.state` as −1 / +1, so π0.5 reads them as more state tokens (docs/policy.md: the
+    wiping pre-grasp and the moment after Place look the same in one frame)."""
+
+    names: list[str] = field(default_factory=list)
+
+    def observation(self, observation: dict) -> dict:
+        if not self.names:
+            return observation
+        state = observation.get("observation.state")
+        if state is None:
+            return observation
+        parts = [state]
+        for n in self.names:
+            v = observation.get(f"observation.{n}")
+            if v is None:
+                raise KeyError(f"the policy reads observation.{n} (memory) and the batch has none")
+            v = torch.as_tensor(v, dtype=state.dtype, device=state.device).reshape(*state.shape[:-1], 1)
+            if not torch.all((v >= 0) & (v <= 1)):
+                raise ValueError(f"observation.{n} must be in [0, 1]")
+            parts.append(2.0 * v - 1.0)
+        return {**observation, "observation.state": torch.cat(parts, dim=-1)}
+
+    def get_config(self) -> dict[str, Any]:
+        return {"names": list(self.names)}
+
+    def transform_features(self, features):
+        return features
+
+
 def make_pi05_force_pre_post_processors(
     config: PI05ForceConfig, dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None
 ) -> tuple[Any, Any]:
@@ -96,6 +129,7 @@ def make_pi05_force_pre_post_processors(
         relative,
         steps.normalize,  # before the state tokeniser, which expects the state in [-1, 1]
         StateDropProcessorStep(dims=list(config.state_drop_dims)),
+        MemoryStateProcessorStep(names=list(getattr(config, "memory_features", []))),
         Pi05PrepareStateTokenizerProcessorStep(max_state_dim=config.max_state_dim),
         tokenize,
         steps.to_device,

@@ -58,6 +58,7 @@ class TrainArgs:
     gradient_checkpointing: bool = False  # recompute activations in backward (needed for pi05 on one GPU)
     extra_data: tuple[str, ...] = ()  # more `fwbc collect` folders (e.g. DAgger rounds), each split the same way
     state_drop: tuple[str, ...] = ()  # observation.state names hidden from the policy (config.state_drop_dims)
+    memory: tuple[str, ...] = ()  # memory features the policy reads (config.memory_features), e.g. gripper_held
     in_memory: bool = False  # serve frames from memory (PolicyDataset(in_memory=True)): CPU presets
     ema_decay: float = 0.0  # > 0: the checkpoint's weights are an exponential moving average (issue 14)
     augment: str = ""  # training-time image augmentation, e.g. "shift=4,brightness=0.2" (fwbc.policy.augment)
@@ -290,6 +291,7 @@ def train(args: TrainArgs) -> Path:
     else:
         extra = {"tokenizer_name": args.tokenizer} if args.tokenizer else {}
         extra["gradient_checkpointing"] = args.gradient_checkpointing
+        extra["memory_features"] = list(args.memory)  # checked by the config
         if args.preset == "small":
             extra["scheduler_decay_steps"], extra["scheduler_warmup_steps"] = args.steps, min(200, args.steps // 10)
         cfg = make_config(args.preset, args.force, device=str(accelerator.device), **extra)

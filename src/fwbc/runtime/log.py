@@ -117,6 +117,7 @@ class EpisodeLog:
             "tick": d.k,
             "t_s": o.t_s,
             "stage": d.stage,
+            "gripper_held": o.gripper_held,  # the loop's latch (datasets recompute it from the state)
         }
         for tag, h in (("gt", o.interaction_gt), ("est", o.interaction_est)):
             if h is not None:

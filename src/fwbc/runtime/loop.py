@@ -23,6 +23,7 @@ import numpy as np
 
 from fwbc.compensation.chain import ChainOutput, CompensationChain
 from fwbc.control.wbc import WBC
+from fwbc.data.collect import GripperHeldLatch
 from fwbc.interaction import ContactDescriptor, InteractionBuffer
 from fwbc.interaction.buffer import History
 from fwbc.robot.interface import POLICY_HZ, JointCommand, ProprioSample
@@ -151,6 +152,7 @@ class ControlLoop:
         self.tracker = StageTracker()
         self.stage_times: list[float] = []
         self.prev_nom = np.zeros(3)  # the actor's previous nominal base command (observation.state)
+        self.gripper_held = GripperHeldLatch()  # observation.gripper_held, updated on every frame
         self.last_sample_t = -math.inf
         self.last_estimate: Estimate | None = None
         self._imu_prev, self._imu_same = None, 0
@@ -217,9 +219,9 @@ class ControlLoop:
         images = self.cameras.render(self.world.data) if self.cameras is not None else {}
         hist_gt: History | None = self.gt_buf.history_at(s.t_s) if self.world is not None else None
         hist_est: History | None = self.est_buf.history_at(s.t_s) if self.est is not None else None
-        return PolicyObservation(
-            s.t_s, k, policy_state(s, self.prev_nom, self.figures), self.task_text, images, hist_gt, hist_est
-        )
+        state = policy_state(s, self.prev_nom, self.figures)
+        held = self.gripper_held.update(s.gripper_q)
+        return PolicyObservation(s.t_s, k, state, self.task_text, images, hist_gt, hist_est, held)
 
     # ---- one tick ----------------------------------------------------------------------------
     def tick(self) -> bool:

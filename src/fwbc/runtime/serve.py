@@ -63,6 +63,7 @@ def metadata(spec) -> dict:
         "image_px": spec.image_px,
         "state_dim": spec.state_dim,
         "force": {"source": spec.force_source, "k": FORCE_K, "channels": FORCE_CHANNELS, "rate_hz": 200},
+        "memory": list(spec.memory),
         "keys": observation_keys(spec),
     }
 
@@ -71,6 +72,7 @@ def observation_keys(spec) -> list[str]:
     keys = ["observation/state", "prompt", "t_s"] + [f"observation/images/{c}" for c in spec.cameras]
     if spec.force_source != "none":
         keys += ["observation/force_history", "observation/force_mask"]
+    keys += [f"observation/{n}" for n in spec.memory]
     return keys
 
 
@@ -122,6 +124,12 @@ def parse_observation(obs, spec) -> tuple[PolicyObservation, int | None]:
             raise BadRequest("observation/force_history: non-finite values in samples marked valid")
         v = np.where(m[:, None], v, 0.0)
         hist = History(v, np.full(FORCE_K, np.nan), m, not m.any())
+    held = 0.0
+    if "gripper_held" in spec.memory:
+        v = _array(obs, "observation/gripper_held", (1,), "fiub").astype(np.float64)
+        if not (np.isfinite(v[0]) and 0.0 <= v[0] <= 1.0):
+            raise BadRequest("observation/gripper_held must be in [0, 1]")
+        held = float(v[0])
     o = PolicyObservation(
         float(t_s),
         0,
@@ -130,6 +138,7 @@ def parse_observation(obs, spec) -> tuple[PolicyObservation, int | None]:
         images,
         interaction_gt=hist if spec.force_source == "gt" else None,
         interaction_est=hist if spec.force_source == "estimated" else None,
+        gripper_held=held,
     )
     return o, seed
 
@@ -143,6 +152,8 @@ def request_from_observation(o: PolicyObservation, spec, noise_seed: int | None 
         h = o.interaction_est if spec.force_source == "estimated" else o.interaction_gt
         req["observation/force_history"] = h.values.astype(np.float32)
         req["observation/force_mask"] = h.mask.astype(bool)
+    if "gripper_held" in spec.memory:
+        req["observation/gripper_held"] = np.array([o.gripper_held], np.float32)
     if noise_seed is not None:
         req["noise_seed"] = int(noise_seed)
     return req
@@ -276,6 +287,7 @@ class RemotePolicy:
             n_action_steps=m["n_action_steps"],
             fps=m["fps"],
             force_source=m["force"]["source"],
+            memory=tuple(m.get("memory", ())),
         )
         self.seed, self.n_queries = seed, 0
         self.timings: list[dict] = []

@@ -25,6 +25,7 @@ class PolicySpec:
     n_action_steps: int
     fps: int
     force_source: str  # none | estimated | gt
+    memory: tuple[str, ...] = ()  # memory features read besides the state, e.g. ("gripper_held",)
 
     @classmethod
     def from_config(cls, cfg) -> PolicySpec:
@@ -52,6 +53,7 @@ class PolicySpec:
             n_action_steps=int(cfg.n_action_steps),
             fps=POLICY_HZ,
             force_source=str(getattr(cfg, "force_source", "none")),
+            memory=tuple(getattr(cfg, "memory_features", None) or ()),
         )
 
     def to_json(self) -> dict:
