@@ -49,6 +49,10 @@ SHIPPED: dict[str, Path] = {
     # agg1 with the door labeller, training seed 0: the driver of the next DAgger round (it reaches the
     # handle; door Push 4 / 27 validation seeds), not a better policy than round 1 (docs/policy.md)
     "small_estimated_agg1L": _PACKAGE / "policy" / "checkpoints" / "small_estimated_agg1L",
+    # demonstrations + DART, `--memory gripper_held`, training seed 0; ships executing whole chunks
+    # (n_action_steps 15) deterministically (noise 0): on validation door Cross 5 / 9, wiping Pick 3 / 9
+    # (docs/policy.md); the best learned policy so far, short of the targets
+    "small_estimated_dartM": _PACKAGE / "policy" / "checkpoints" / "small_estimated_dartM",
 }
 
 
