@@ -51,7 +51,7 @@ SHIPPED: dict[str, Path] = {
     "small_estimated_agg1L": _PACKAGE / "policy" / "checkpoints" / "small_estimated_agg1L",
     # demonstrations + DART, `--memory gripper_held`, training seed 0; ships executing whole chunks
     # (n_action_steps 15) deterministically (noise 0): on validation door Cross 5 / 9, wiping Pick 3 / 9
-    # (docs/policy.md); the best learned policy so far, short of the targets
+    # (27 door seeds: Cross 11; 18 wiping seeds: Pick 4; docs/policy.md); short of the targets
     "small_estimated_dartM": _PACKAGE / "policy" / "checkpoints" / "small_estimated_dartM",
 }
 
