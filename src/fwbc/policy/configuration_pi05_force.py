@@ -21,11 +21,12 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pi05.configuration_pi05 import PI05Config
 from lerobot.utils.constants import OBS_STR
 
+from fwbc.data.collect import MEMORY_KEY
 from fwbc.interaction.buffer import HISTORY_K
 
 FORCE_SOURCES = ("estimated", "gt", "none")
 SIZE_PRESETS = ("pi05", "tiny")
-MEMORY_FEATURES = ("gripper_held",)  # batch key observation.<name>, shape (1,), in [0, 1]
+MEMORY_FEATURES = (MEMORY_KEY.removeprefix(f"{OBS_STR}."),)  # batch key observation.<name>, shape (1,), in [0, 1]
 INTERACTION_PREFIX = f"{OBS_STR}.interaction"
 TINY_TOKENIZER = "fwbc:tiny"  # resolved to the tokenizer bundled with fwbc (fwbc.policy.tokenizer)
 

@@ -25,7 +25,7 @@ import torch
 from tqdm import tqdm
 
 from fwbc.data.checkpoint import shipped
-from fwbc.data.collect import CAMERAS, MEMORY_KEY, gripper_held_sequence, load_frames, read_manifest
+from fwbc.data.collect import CAMERAS, MEMORY_KEY, STATE_NAMES, gripper_held_sequence, load_frames, read_manifest
 from fwbc.data.split import SPLITS, heldout_split
 from fwbc.data.stream import read_stream
 from fwbc.interaction.buffer import histories_at
@@ -97,8 +97,6 @@ def _load_episodes(root: Path, episodes: list[int] | None, progress: bool):
 
 def gripper_held_by_episode(hf_dataset) -> dict[int, np.ndarray]:
     """fwbc episode → `observation.gripper_held` of each of its frames (by frame index)."""
-    from fwbc.data.collect import STATE_NAMES
-
     hf = hf_dataset.with_format("numpy", columns=["fwbc_episode", "frame_index", "observation.state"])
     ep = np.asarray(hf["fwbc_episode"]).reshape(-1)
     j = np.asarray(hf["frame_index"]).reshape(-1)
