@@ -12,6 +12,7 @@ from fwbc.data.checkpoint import shipped
 from fwbc.sim.config import PROFILES
 
 TE_HELP = "ACT's temporal ensembling with decay M (a chunk every frame; ACT uses 0.01)"
+ARM_SPEED_HELP = "cap each executed arm joint target's speed at RAD_S (a chunk switch becomes a ramp)"
 
 
 def _record(args: argparse.Namespace) -> int:
@@ -106,6 +107,7 @@ def _rollout(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         rtc=args.rtc,
         temporal_ensemble=args.temporal_ensemble,
+        arm_speed_limit_rps=args.arm_speed_limit,
         api_key=_read_api_key(args.api_key_file),
         faults=args.fault,
         noise_scale=args.noise_scale,
@@ -211,6 +213,7 @@ def _bench_success(args: argparse.Namespace) -> int:
             "rtc": args.rtc or None,
             "temporal_ensemble": args.temporal_ensemble,
             "latency_ms": args.latency_ms,
+            "arm_speed_limit_rps": args.arm_speed_limit,
         },
         progress=not args.quiet,
     )
@@ -504,6 +507,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood")
     ro.add_argument("--rtc", action="store_true", help="real-time chunking (LeRobot's RTC guidance)")
     ro.add_argument("--temporal-ensemble", type=float, default=None, metavar="M", help=TE_HELP)
+    ro.add_argument("--arm-speed-limit", type=float, default=None, metavar="RAD_S", help=ARM_SPEED_HELP)
     ro.add_argument("--api-key-file", default=None, help="API key for a ws:// policy server")
     ro.add_argument("--fault", default="", help="inject faults, e.g. torque_dropout,policy_stall_200 (docs/runtime.md)")
     ro.add_argument(
@@ -553,6 +557,9 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument("--noise-scale", type=float, default=None, help="flow-matching noise scale (0 = deterministic)")
     bs.add_argument("--rtc", action="store_true", help="real-time chunking for every policy row")
     bs.add_argument("--temporal-ensemble", type=float, default=None, metavar="M", help=TE_HELP + ", every policy row")
+    bs.add_argument(
+        "--arm-speed-limit", type=float, default=None, metavar="RAD_S", help=ARM_SPEED_HELP + ", every policy row"
+    )
     bs.add_argument(
         "--latency-ms",
         type=float,

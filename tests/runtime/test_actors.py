@@ -77,7 +77,7 @@ def test_temporal_ensemble_with_equal_chunks_is_plain_execution():
             assert ens.action_at(t + dt)[0] == pytest.approx(plain.action_at(t + dt)[0])
 
 
-def make_actor(latency_s, n_action_steps=8, chunk=None, temporal_ensemble=None):
+def make_actor(latency_s, n_action_steps=8, chunk=None, temporal_ensemble=None, arm_speed_limit_rps=None):
     calls = []
 
     def infer(obs):
@@ -85,7 +85,12 @@ def make_actor(latency_s, n_action_steps=8, chunk=None, temporal_ensemble=None):
         return ramp_chunk() if chunk is None else chunk
 
     spec = PolicySpec("pi05_force", None, (), 16, 16, 15, n_action_steps, 15, "none")
-    kw = {"latency_s": latency_s, "n_action_steps": n_action_steps, "temporal_ensemble": temporal_ensemble}
+    kw = {
+        "latency_s": latency_s,
+        "n_action_steps": n_action_steps,
+        "temporal_ensemble": temporal_ensemble,
+        "arm_speed_limit_rps": arm_speed_limit_rps,
+    }
     actor = PolicyActor(infer, spec, WBC(), 0.04, **kw)
     actor.reset(np.zeros(N_ACTION))
     return actor, calls
@@ -119,6 +124,24 @@ def test_queries_every_n_action_steps_frames_and_models_latency():
     out = run_frames(ens, 1.0)
     assert np.allclose(np.diff(calls_ens) * 15, 1, atol=0.1)  # temporal ensembling: a query every frame
     assert out[-1].action_source.startswith("ensemble of")
+
+
+def test_arm_speed_limit_turns_a_chunk_switch_into_a_ramp():
+    # every chunk holds joint 1 at 0.5 rad, from rest at 0: unlimited, the target steps there in one tick
+    chunk = np.zeros((15, N_ACTION))
+    chunk[:, 0] = 0.5
+    chunk[:, 7] = 0.2  # base command: not rate-limited here (the base has its own shaping)
+    free = [tc.cmd.arm_q_target[0] for tc in run_frames(make_actor(0.0, chunk=chunk)[0], 0.5)]
+    assert free[0] == pytest.approx(0.5)
+    actor, _ = make_actor(0.0, chunk=chunk, arm_speed_limit_rps=2.0)
+    out = run_frames(actor, 0.5)
+    q1 = np.array([tc.cmd.arm_q_target[0] for tc in out])
+    assert np.max(np.abs(np.diff(np.r_[0.0, q1]))) <= 2.0 * DT + 1e-12
+    assert q1[int(0.25 / DT) - 1] == pytest.approx(0.5)  # 0.5 rad at 2 rad/s: there after 0.25 s, then held
+    assert q1[-1] == pytest.approx(0.5)
+    assert out[0].cmd.base_vel_cmd[0] == pytest.approx(0.2)
+    with pytest.raises(ValueError, match="arm_speed_limit_rps"):
+        make_actor(0.0, arm_speed_limit_rps=0.0)
 
 
 def test_non_finite_chunk_is_not_executed():

@@ -37,7 +37,7 @@ from fwbc.sim.tasks.base import N_STAGES
 # force source → the policy checkpoint (shipped name or folder) used for it
 POLICIES: dict[str, str] = {"none": "tiny_none", "estimated": "tiny_estimated", "gt": "tiny_gt"}
 # the policy's execution settings a bench may fix for every policy variant (rollout's keywords)
-INFERENCE_SETTINGS = ("n_action_steps", "noise_scale", "rtc", "temporal_ensemble", "latency_ms")
+INFERENCE_SETTINGS = ("n_action_steps", "noise_scale", "rtc", "temporal_ensemble", "latency_ms", "arm_speed_limit_rps")
 HOLD_KI_PER_S = 4.0  # the odometry hold's integral gain (the operator bench's `hold` row)
 
 VARIANTS: dict[str, dict] = {
@@ -94,6 +94,7 @@ def run_trial(
     """One closed-loop trial → its record (stage reached, per-stage flags, fell, metrics).
     `max_seconds` shortens the task's time limit (smoke runs); None keeps it. `inference`: the
     policy's execution settings (`n_action_steps`, `noise_scale`, `rtc`, `temporal_ensemble`,
+    `arm_speed_limit_rps`,
     `latency_ms` — a fixed inference latency in sim time, which makes the trial independent of how loaded
     the machine is; by default the measured wall time of each query;
     `fwbc.runtime.episode.rollout`),

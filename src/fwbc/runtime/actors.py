@@ -20,11 +20,12 @@ import numpy as np
 
 from fwbc.control.action import executed_action
 from fwbc.control.wbc import WBC, WBCCommand
-from fwbc.robot.interface import POLICY_HZ, ProprioSample
+from fwbc.robot.interface import CONTROL_HZ, POLICY_HZ, ProprioSample
 from fwbc.runtime.observation import N_ACTION, PolicyObservation, policy_batch
 from fwbc.runtime.spec import PolicySpec, check_compatible
 
 BASE_DIMS = slice(7, 10)  # the nominal base command (vx, vy, ωz) in the 16-D action
+ARM_DIMS = slice(0, 6)  # the arm joint targets (rad) in the 16-D action
 
 
 @dataclass
@@ -405,9 +406,16 @@ class PolicyActor:
         latency_s: float | None = None,
         n_action_steps: int | None = None,
         temporal_ensemble: float | None = None,
+        arm_speed_limit_rps: float | None = None,
+        control_hz: float = CONTROL_HZ,
     ):
         self.infer, self.spec, self.wbc, self.stroke_m = infer, spec, wbc, stroke_m
         self.latency_s = latency_s
+        if arm_speed_limit_rps is not None and not (math.isfinite(arm_speed_limit_rps) and arm_speed_limit_rps > 0):
+            raise ValueError(f"arm_speed_limit_rps must be a positive number, got {arm_speed_limit_rps}")
+        # the executed arm target moves at most this fast per joint (rad/s): a new chunk that starts
+        # elsewhere than the last one ended is joined by a ramp, not a step the servo takes at full torque
+        self.arm_step_rad = None if arm_speed_limit_rps is None else float(arm_speed_limit_rps) / control_hz
         self.exec = ChunkExecutor(spec.fps, n_action_steps or spec.n_action_steps, ensemble_decay=temporal_ensemble)
         self.queries: list[dict] = []
         self._last_valid = None
@@ -418,6 +426,7 @@ class PolicyActor:
         self.queries = []
         self.last_event = ""
         self._last_valid = np.asarray(hold_action, np.float64).copy()
+        self._arm_sent = self._last_valid[ARM_DIMS].copy()
         if hasattr(self.infer, "reset"):
             self.infer.reset()
 
@@ -460,6 +469,10 @@ class PolicyActor:
         if not np.all(np.isfinite(a)):  # a broken chunk: keep executing the last good action
             a, source = self._last_valid.copy(), "hold: non-finite action"
         self._last_valid = a
+        if self.arm_step_rad is not None:
+            a = a.copy()
+            a[ARM_DIMS] = self._arm_sent + np.clip(a[ARM_DIMS] - self._arm_sent, -self.arm_step_rad, self.arm_step_rad)
+            self._arm_sent = a[ARM_DIMS].copy()
         cmd = action_to_command(a, self.wbc, self.stroke_m)
         return TickCommand(cmd, cmd.base_vel_cmd.copy(), "policy", np.zeros(3), source)
 

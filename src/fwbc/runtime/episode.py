@@ -277,6 +277,7 @@ def rollout(
     noise_scale: float | None = None,
     task_params=(),
     estimator_factory=None,
+    arm_speed_limit_rps: float | None = None,
 ) -> dict:
     """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
     estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
@@ -316,6 +317,7 @@ def rollout(
         latency_s=None if latency_ms is None else latency_ms / 1e3,
         n_action_steps=n_action_steps,
         temporal_ensemble=temporal_ensemble,
+        arm_speed_limit_rps=arm_speed_limit_rps,
     )
     actor.reset(hold_action(s, wbc, sim.cfg.figures.arm.finger_stroke_m))
     loop = ControlLoop(
