@@ -348,6 +348,7 @@ def rollout(
         "compensation": compensation,
         "rtc": bool(getattr(infer, "rtc", False)),
         "temporal_ensemble": temporal_ensemble,
+        "arm_speed_limit_rps": arm_speed_limit_rps,
         "stage": res.stage,
         "stage_names": list(task.stage_names[: res.stage]),
         "stage_times_s": [round(t, 3) for t in res.stage_times_s],
