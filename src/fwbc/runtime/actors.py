@@ -20,7 +20,7 @@ import numpy as np
 
 from fwbc.control.action import executed_action
 from fwbc.control.wbc import WBC, WBCCommand
-from fwbc.robot.interface import CONTROL_HZ, POLICY_HZ, ProprioSample
+from fwbc.robot.interface import CONTROL_DT_S, POLICY_HZ, ProprioSample
 from fwbc.runtime.observation import N_ACTION, PolicyObservation, policy_batch
 from fwbc.runtime.spec import PolicySpec, check_compatible
 
@@ -407,7 +407,6 @@ class PolicyActor:
         n_action_steps: int | None = None,
         temporal_ensemble: float | None = None,
         arm_speed_limit_rps: float | None = None,
-        control_hz: float = CONTROL_HZ,
     ):
         self.infer, self.spec, self.wbc, self.stroke_m = infer, spec, wbc, stroke_m
         self.latency_s = latency_s
@@ -415,7 +414,7 @@ class PolicyActor:
             raise ValueError(f"arm_speed_limit_rps must be a positive number, got {arm_speed_limit_rps}")
         # the executed arm target moves at most this fast per joint (rad/s): a new chunk that starts
         # elsewhere than the last one ended is joined by a ramp, not a step the servo takes at full torque
-        self.arm_step_rad = None if arm_speed_limit_rps is None else float(arm_speed_limit_rps) / control_hz
+        self.arm_step_rad = None if arm_speed_limit_rps is None else float(arm_speed_limit_rps) * CONTROL_DT_S
         self.exec = ChunkExecutor(spec.fps, n_action_steps or spec.n_action_steps, ensemble_decay=temporal_ensemble)
         self.queries: list[dict] = []
         self._last_valid = None
