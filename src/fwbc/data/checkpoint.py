@@ -51,10 +51,12 @@ SHIPPED: dict[str, Path] = {
     "small_estimated_agg1L": _PACKAGE / "policy" / "checkpoints" / "small_estimated_agg1L",
     # demonstrations + DART, `--memory gripper_held`, training seed 0; ships executing whole chunks
     # (n_action_steps 15) deterministically (noise 0): on validation door Cross 5 / 9, wiping Pick 3 / 9
-    # (27 door seeds: Cross 11; 18 wiping seeds: Pick 4; docs/policy.md); short of the targets
+    # (27 door seeds: Cross 11; 18 wiping seeds: Pick 4; door test seeds 50000–50024: Cross 44 %,
+    # docs/benchmark.md); short of the targets
     "small_estimated_dartM": _PACKAGE / "policy" / "checkpoints" / "small_estimated_dartM",
     # the same recipe (data, settings, training seed 0) without force tokens and with ground-truth
-    # force tokens: the bench's `pi05` and `fwbc_gt` rows for this recipe (docs/policy.md, session 16)
+    # force tokens: the bench's `pi05` and `fwbc_gt` rows for this recipe (door test seeds: Cross 52 % and
+    # 20 %; docs/benchmark.md)
     "small_none_dartM": _PACKAGE / "policy" / "checkpoints" / "small_none_dartM",
     "small_gt_dartM": _PACKAGE / "policy" / "checkpoints" / "small_gt_dartM",
 }
