@@ -643,7 +643,8 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument(
         "--memory",
         default="",
-        help="memory features appended to the state: gripper_held (has the gripper held something this episode)",
+        help="memory features appended to the state, comma-separated: gripper_held (has the gripper held something "
+        "this episode), gripper_held_age (how long ago it latched, full at 10 s)",
     )
     pt.add_argument("--extra-data", nargs="*", default=[], help="more collect folders (DAgger rounds), same split rule")
     pt.add_argument("--in-memory", action="store_true", help="frames served from memory (CPU presets; same items)")

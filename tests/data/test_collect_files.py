@@ -44,4 +44,17 @@ def test_gripper_held_latches_after_a_held_grasp_and_not_on_a_passing_close():
     held = gripper_held_sequence([open_m] * 3 + [eraser_m] * GRIPPER_HELD_FRAMES + [open_m] * 5)
     assert held[: 3 + GRIPPER_HELD_FRAMES - 1].sum() == 0 and held[3 + GRIPPER_HELD_FRAMES - 1 :].all()  # and stays
     latch = GripperHeldLatch()
-    assert [latch.update(q) for q in [np.nan] * 20] == [0.0] * 20  # NaN readings never latch
+    assert [latch.update(q)["gripper_held"] for q in [np.nan] * 20] == [0.0] * 20  # NaN readings never latch
+
+
+def test_gripper_held_age_counts_from_the_latch_and_is_full_after_ten_seconds():
+    from fwbc.data.collect import GRIPPER_HELD_AGE_FULL_S, GRIPPER_HELD_FRAMES, POLICY_HZ, memory_sequences
+
+    n_pre, n_full = 3, int(POLICY_HZ * GRIPPER_HELD_AGE_FULL_S)
+    q = [0.04] * n_pre + [0.023] * (GRIPPER_HELD_FRAMES + n_full + 10) + [0.04] * 5  # holds, then lets go
+    m = memory_sequences(q)
+    latched = n_pre + GRIPPER_HELD_FRAMES - 1  # the frame the bit rises on
+    assert m["gripper_held_age"][: latched + 1].sum() == 0.0  # 0 before the latch and on its frame
+    np.testing.assert_allclose(m["gripper_held_age"][latched + 1], 1 / n_full, rtol=1e-6)
+    np.testing.assert_allclose(m["gripper_held_age"][latched + n_full :], 1.0)  # saturates, after release too
+    assert np.all(np.diff(m["gripper_held_age"]) >= 0) and m["gripper_held_age"].dtype == np.float32

@@ -221,14 +221,17 @@ def test_memory_gripper_held_reaches_the_state_tokens_and_the_prompt_still_fits(
     out = tmp_path / "memory"
     args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "4", "--force", "none"]
     assert main([*args, "--steps", "1", "--memory", "bogus"]) == 2  # unknown names are refused
-    assert main([*args, "--steps", "1", "--memory", "gripper_held", "--in-memory"]) == 0
+    assert main([*args, "--steps", "1", "--memory", "gripper_held,gripper_held_age", "--in-memory"]) == 0
     policy, pre, _ = load_policy(out)
-    assert policy.config.memory_features == ["gripper_held"]
-    from fwbc.data.collect import MEMORY_KEY
+    assert policy.config.memory_features == ["gripper_held", "gripper_held_age"]
+    from fwbc.data.collect import MEMORY_KEY, MEMORY_KEYS
     from fwbc.policy.data import PolicyDataset
 
     item = PolicyDataset(policy_dataset, 15, progress=False, with_estimated=False)[5]
     batch = {k: (v.unsqueeze(0) if isinstance(v, torch.Tensor) else [v]) for k, v in item.items()}
+    young = {**batch, MEMORY_KEY: torch.ones(1, 1), MEMORY_KEYS["gripper_held_age"]: torch.zeros(1, 1)}
+    old = {**young, MEMORY_KEYS["gripper_held_age"]: torch.ones(1, 1)}
+    assert not torch.equal(pre(young)["observation.language.tokens"], pre(old)["observation.language.tokens"])
     held = {**batch, MEMORY_KEY: torch.ones(1, 1)}
     free = {**batch, MEMORY_KEY: torch.zeros(1, 1)}
     a, b = pre(held), pre(free)

@@ -125,11 +125,14 @@ def test_state_holds_the_previous_nominal_command_never_the_supported_one():
 def test_the_loops_latch_is_the_datasets_over_the_recorded_frames(tmp_path):
     """The door operator grasps the handle by ≈ 8 s: the loop's latch (recorded with each frame)
     equals the dataset's recomputation from the frames' gripper_q, and it has latched."""
-    from fwbc.data.collect import gripper_held_sequence
+    from fwbc.data.collect import memory_sequences
     from fwbc.runtime.episode import run_episode
 
     run_episode("door", 0, 11, tmp_path, cameras=False, max_seconds=10.0)
     with np.load(tmp_path / "frames" / "ep_000000.npz") as fr:
-        loop_latch, state = fr["gripper_held"], fr["state"]
-    np.testing.assert_array_equal(loop_latch, gripper_held_sequence(state[:, 6]))
-    assert loop_latch[0] == 0.0 and loop_latch[-1] == 1.0
+        loop_memory = {n: fr[n] for n in ("gripper_held", "gripper_held_age")}
+        state = fr["state"]
+    for name, seq in memory_sequences(state[:, 6]).items():
+        np.testing.assert_allclose(loop_memory[name], seq, rtol=1e-6)  # float32 in the dataset
+    assert loop_memory["gripper_held"][0] == 0.0 and loop_memory["gripper_held"][-1] == 1.0
+    assert 0.0 < loop_memory["gripper_held_age"][-1] < 1.0  # latched less than 10 s ago

@@ -160,14 +160,18 @@ def test_big_frame_idle_client_and_api_key(server):
 def test_a_memory_policy_asks_for_gripper_held_and_refuses_it_out_of_range(server):
     from dataclasses import replace
 
-    from fwbc.runtime.serve import BadRequest, observation_keys, parse_observation
+    from fwbc.runtime.serve import BadRequest, observation_keys, parse_observation, request_from_observation
 
-    spec = replace(server.spec, memory=("gripper_held",))
-    assert "observation/gripper_held" in observation_keys(spec)
+    spec = replace(server.spec, memory=("gripper_held", "gripper_held_age"))
+    assert {"observation/gripper_held", "observation/gripper_held_age"} <= set(observation_keys(spec))
     req = good_request(spec)
     req["observation/gripper_held"] = np.array([1.0], np.float32)
+    req["observation/gripper_held_age"] = np.array([0.25], np.float32)
     o, _ = parse_observation(req, spec)
-    assert o.gripper_held == 1.0
+    assert o.memory == {"gripper_held": 1.0, "gripper_held_age": 0.25}
+    assert request_from_observation(o, spec)["observation/gripper_held_age"][0] == 0.25  # the client sends it
+    with pytest.raises(BadRequest, match="gripper_held_age"):
+        parse_observation({**req, "observation/gripper_held_age": np.array([-0.1], np.float32)}, spec)
     for bad in (np.array([1.5], np.float32), np.array([np.nan], np.float32), np.array([1.0, 0.0], np.float32)):
         with pytest.raises(BadRequest, match="gripper_held"):
             parse_observation({**req, "observation/gripper_held": bad}, spec)

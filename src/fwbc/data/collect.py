@@ -83,37 +83,55 @@ class EpisodeSummary:
     dagger: str = ""  # the policy that drove while the operator labelled (DAgger), if any
 
 
-MEMORY_KEY = "observation.gripper_held"  # (1,) per frame; the only memory feature (`--memory`)
+# memory features (`--memory`): name → batch key; each (1,) per frame, in [0, 1]
+MEMORY_KEYS = {"gripper_held": "observation.gripper_held", "gripper_held_age": "observation.gripper_held_age"}
+MEMORY_KEY = MEMORY_KEYS["gripper_held"]
 # fingers stopped by something between the pads: open is 0.04 m, an empty close ≈ 0; the eraser
 # holds them at 0.023 m, the door handle at 0.010 m (the demonstrations' frames)
 GRIPPER_HELD_Q_M = (0.005, 0.035)
 GRIPPER_HELD_FRAMES = 8  # ≈ 0.5 s at 15 Hz; a close or an opening crosses the band within a frame
+# `gripper_held_age` reaches 1 this long after the latch: the demonstrations lift the eraser within
+# 3 s of it and put it back 21–49 s after it, so 10 s tells the two apart with room on both sides
+GRIPPER_HELD_AGE_FULL_S = 10.0
 
 
 class GripperHeldLatch:
-    """`observation.gripper_held`: 1.0 from the 15 Hz frame on which the gripper has held something
-    for `GRIPPER_HELD_FRAMES` frames in a row, until the episode ends; 0.0 before. From the gripper
-    encoder alone, so a real robot has it too. Why: one frame cannot tell wiping's pre-grasp (robot at
-    the eraser, gripper open, hand going down) from the moment after Place (the same scene; only the
-    stains on the board differ), and the policies drove away from the eraser before ever picking it
-    (docs/policy.md). The same function serves the dataset (`gripper_held_sequence`) and the loop
-    (fwbc.runtime.loop)."""
+    """The episode memory from the gripper encoder alone (a real robot has it too), one value per
+    15 Hz frame:
+    - `gripper_held`: 1.0 from the frame on which the gripper has held something for
+      `GRIPPER_HELD_FRAMES` frames in a row, until the episode ends; 0.0 before. Why: one frame
+      cannot tell wiping's pre-grasp (robot at the eraser, gripper open, hand going down) from the
+      moment after Place, and the policies drove away from the eraser before picking it.
+    - `gripper_held_age`: time since that latch / `GRIPPER_HELD_AGE_FULL_S`, clipped to 1 (0 before).
+      Why: with the bit alone, the moment just after the grasp (bit 1, hand at the eraser on the
+      table) is the demonstrations' Place, and the policies let go again (docs/policy.md).
+    The same class serves the dataset (`memory_sequences`) and the loop (fwbc.runtime.loop)."""
 
     def __init__(self):
-        self.run, self.held = 0, False
+        self.run, self.held, self.frames_since = 0, False, 0
 
-    def update(self, gripper_q_m: float) -> float:
+    def update(self, gripper_q_m: float) -> dict[str, float]:
+        """Advance one frame; the memory features now (name → value in [0, 1])."""
         lo, hi = GRIPPER_HELD_Q_M
         q = float(gripper_q_m)
         self.run = self.run + 1 if lo < q < hi else 0  # NaN is outside the band
+        if self.held:
+            self.frames_since += 1
         self.held = self.held or self.run >= GRIPPER_HELD_FRAMES
-        return float(self.held)
+        age = min(self.frames_since / (POLICY_HZ * GRIPPER_HELD_AGE_FULL_S), 1.0)
+        return {"gripper_held": float(self.held), "gripper_held_age": age}
+
+
+def memory_sequences(gripper_q_m: np.ndarray) -> dict[str, np.ndarray]:
+    """The latch over one episode's frames (gripper_q of each 15 Hz frame, in order): name → (n,)."""
+    latch = GripperHeldLatch()
+    rows = [latch.update(q) for q in np.asarray(gripper_q_m, float).reshape(-1)]
+    return {n: np.array([r[n] for r in rows], np.float32) for n in MEMORY_KEYS}
 
 
 def gripper_held_sequence(gripper_q_m: np.ndarray) -> np.ndarray:
-    """The latch over one episode's frames (gripper_q of each 15 Hz frame, in order)."""
-    latch = GripperHeldLatch()
-    return np.array([latch.update(q) for q in np.asarray(gripper_q_m, float).reshape(-1)], np.float32)
+    """`gripper_held` over one episode's frames."""
+    return memory_sequences(gripper_q_m)["gripper_held"]
 
 
 def body_height_m(leg_q: np.ndarray, fig) -> float:

@@ -21,12 +21,13 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pi05.configuration_pi05 import PI05Config
 from lerobot.utils.constants import OBS_STR
 
-from fwbc.data.collect import MEMORY_KEY
+from fwbc.data.collect import MEMORY_KEYS
 from fwbc.interaction.buffer import HISTORY_K
 
 FORCE_SOURCES = ("estimated", "gt", "none")
 SIZE_PRESETS = ("pi05", "tiny")
-MEMORY_FEATURES = (MEMORY_KEY.removeprefix(f"{OBS_STR}."),)  # batch key observation.<name>, shape (1,), in [0, 1]
+MEMORY_FEATURES = tuple(MEMORY_KEYS)  # batch key observation.<name>, shape (1,), in [0, 1]
+assert all(k == f"{OBS_STR}.{n}" for n, k in MEMORY_KEYS.items())
 INTERACTION_PREFIX = f"{OBS_STR}.interaction"
 TINY_TOKENIZER = "fwbc:tiny"  # resolved to the tokenizer bundled with fwbc (fwbc.policy.tokenizer)
 
@@ -68,8 +69,9 @@ class PI05ForceConfig(PI05Config):
     inference_noise_scale: float = 1.0
     # observation.state dimensions zeroed after normalisation (set from `state_drop` names at training)
     state_drop_dims: list[int] = field(default_factory=list)
-    # memory features appended to the normalised state as ±1 (`observation.gripper_held`: has the
-    # gripper held something this episode; fwbc.data.collect.GripperHeldLatch), from `--memory`
+    # memory features appended to the normalised state as 2v − 1 (`observation.gripper_held`: has the
+    # gripper held something this episode; `observation.gripper_held_age`: how long ago it latched;
+    # fwbc.data.collect.GripperHeldLatch), from `--memory`
     memory_features: list[str] = field(default_factory=list)
     # names of the action dimensions grouped for evaluation (set from the dataset by fwbc)
     action_groups: dict[str, list[int]] = field(default_factory=dict)

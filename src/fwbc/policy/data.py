@@ -8,8 +8,9 @@ Frames come from the folder's LeRobotDataset v3 (`DIR/lerobot`, LeRobot's reader
   summarised as [s, Δs], and `histories_at(frame time)` takes the K samples at or before the frame
   (the same batch twin of the runtime buffer). Computed once per folder and estimator and cached in
   `DIR/interaction_est/<estimator>.npz`.
-Each frame also carries `observation.gripper_held` (`fwbc.data.collect.GripperHeldLatch` over
-the episode's frames up to it, the loop's own latch), read by policies trained with `--memory`.
+Each frame also carries the memory features `observation.gripper_held` and `observation.gripper_held_age`
+(`fwbc.data.collect.GripperHeldLatch` over the episode's frames up to it, the loop's own latch), read by
+policies trained with `--memory`.
 Episodes are split by episode index: the last `heldout_fraction` are held out.
 """
 
@@ -25,7 +26,7 @@ import torch
 from tqdm import tqdm
 
 from fwbc.data.checkpoint import shipped
-from fwbc.data.collect import CAMERAS, MEMORY_KEY, STATE_NAMES, gripper_held_sequence, load_frames, read_manifest
+from fwbc.data.collect import CAMERAS, MEMORY_KEYS, STATE_NAMES, load_frames, memory_sequences, read_manifest
 from fwbc.data.split import SPLITS, heldout_split
 from fwbc.data.stream import read_stream
 from fwbc.interaction.buffer import histories_at
@@ -95,8 +96,8 @@ def _load_episodes(root: Path, episodes: list[int] | None, progress: bool):
     return eps, starts
 
 
-def gripper_held_by_episode(hf_dataset) -> dict[int, np.ndarray]:
-    """fwbc episode → `observation.gripper_held` of each of its frames (by frame index)."""
+def memory_by_episode(hf_dataset) -> dict[int, dict[str, np.ndarray]]:
+    """fwbc episode → memory feature → its value on each of the episode's frames (by frame index)."""
     hf = hf_dataset.with_format("numpy", columns=["fwbc_episode", "frame_index", "observation.state"])
     ep = np.asarray(hf["fwbc_episode"]).reshape(-1)
     j = np.asarray(hf["frame_index"]).reshape(-1)
@@ -107,7 +108,7 @@ def gripper_held_by_episode(hf_dataset) -> dict[int, np.ndarray]:
         sel = sel[np.argsort(j[sel])]
         if not np.array_equal(j[sel], np.arange(len(sel))):
             raise PolicyDataError(f"episode {int(e)}: frame indices are not 0…{len(sel) - 1}")
-        out[int(e)] = gripper_held_sequence(q[sel])
+        out[int(e)] = memory_sequences(q[sel])
     return out
 
 
@@ -191,7 +192,7 @@ class PolicyDataset(torch.utils.data.Dataset):
         self.chunk_size = int(chunk_size)
         self.episodes = episodes  # LeRobot episode indices served (None: all)
         self.memory = _load_episodes(root, episodes, progress) if in_memory else None
-        self.gripper_held = gripper_held_by_episode(self.lerobot.hf_dataset)
+        self.memory_features = memory_by_episode(self.lerobot.hf_dataset)
 
     @property
     def meta(self):
@@ -223,7 +224,8 @@ class PolicyDataset(torch.utils.data.Dataset):
     def __getitem__(self, i: int) -> dict:
         item = self._memory_item(i) if self.memory is not None else self.lerobot[i]
         ep, j = int(item["fwbc_episode"].reshape(-1)[0]), int(item["frame_index"])
-        item[MEMORY_KEY] = torch.tensor([self.gripper_held[ep][j]])
+        for name, key in MEMORY_KEYS.items():
+            item[key] = torch.tensor([self.memory_features[ep][name][j]])
         if self.est is None:
             return item
         if ep not in self.est:

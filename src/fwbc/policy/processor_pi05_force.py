@@ -79,7 +79,7 @@ class StateDropProcessorStep(ObservationProcessorStep):
 @dataclass
 class MemoryStateProcessorStep(ObservationProcessorStep):
     """Append the memory features (`observation.<name>`, each (1,) in [0, 1]) to the normalised
-    `observation.state` as −1 / +1, so π0.5 reads them as more state tokens (docs/policy.md: the
+    `observation.state` as 2v − 1 (−1 … +1), so π0.5 reads them as more state tokens (docs/policy.md: the
     wiping pre-grasp and the moment after Place look the same in one frame)."""
 
     names: list[str] = field(default_factory=list)

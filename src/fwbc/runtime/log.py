@@ -117,8 +117,8 @@ class EpisodeLog:
             "tick": d.k,
             "t_s": o.t_s,
             "stage": d.stage,
-            "gripper_held": o.gripper_held,  # the loop's latch (datasets recompute it from the state)
         }
+        rec.update(o.memory)  # the loop's latch: gripper_held, gripper_held_age (datasets recompute them)
         for tag, h in (("gt", o.interaction_gt), ("est", o.interaction_est)):
             if h is not None:
                 rec[f"interaction_{tag}"] = h.values.astype(np.float32)

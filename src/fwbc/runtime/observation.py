@@ -2,8 +2,8 @@
 by collection (the dataset's frames) and deployment (the policy's inputs), so the two cannot drift.
 
 - `policy_state`: `observation.state` (16,), in `STATE_NAMES` order.
-- `GripperHeldLatch` (fwbc.data.collect): `observation.gripper_held`, a one-bit memory of the episode (has the gripper
-  held something yet), for policies trained with `--memory gripper_held`.
+- `GripperHeldLatch` (fwbc.data.collect): the episode memory — `observation.gripper_held` (has the gripper held
+  something yet) and `observation.gripper_held_age` (how long ago it latched), for policies trained with `--memory`.
 - the 16-D `action` of a frame: `fwbc.control.action.executed_action` (the operator uses it too).
 - `Cameras`: offscreen renderings of the three cameras at one size.
 - `PolicyObservation` / `policy_batch`: one frame's inputs in the keys and layout of the dataset
@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fwbc.control.wbc import roll_pitch_from_quat_wxyz
-from fwbc.data.collect import ACTION_NAMES, CAMERAS, MEMORY_KEY, STATE_NAMES, body_height_m
+from fwbc.data.collect import ACTION_NAMES, CAMERAS, MEMORY_KEYS, STATE_NAMES, body_height_m
 from fwbc.interaction.buffer import History
 from fwbc.robot.interface import ProprioSample
 
@@ -66,7 +66,8 @@ class PolicyObservation:
     images: dict[str, np.ndarray] = field(default_factory=dict)  # camera → (H, W, 3) uint8
     interaction_gt: History | None = None
     interaction_est: History | None = None
-    gripper_held: float = 0.0  # `GripperHeldLatch` (read by policies trained with --memory gripper_held)
+    # `GripperHeldLatch`'s features, name → value in [0, 1] (read by policies trained with --memory)
+    memory: dict[str, float] = field(default_factory=lambda: dict.fromkeys(MEMORY_KEYS, 0.0))
 
 
 def policy_batch(obs: PolicyObservation, cameras: tuple[str, ...], force_source: str) -> dict:
@@ -74,7 +75,8 @@ def policy_batch(obs: PolicyObservation, cameras: tuple[str, ...], force_source:
     import torch
 
     batch = {"observation.state": torch.from_numpy(obs.state[None]), "task": [obs.task_text]}
-    batch[MEMORY_KEY] = torch.tensor([[float(obs.gripper_held)]], dtype=torch.float32)
+    for name, key in MEMORY_KEYS.items():
+        batch[key] = torch.tensor([[float(obs.memory.get(name, 0.0))]], dtype=torch.float32)
     for c in cameras:
         if c not in obs.images:
             raise KeyError(f"the policy needs camera {c!r}; the runtime renders {sorted(obs.images)}")

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fwbc.data.collect import MEMORY_KEYS
 from fwbc.interaction.buffer import BufferConfig, History
 from fwbc.runtime.observation import N_STATE, PolicyObservation
 
@@ -124,12 +125,12 @@ def parse_observation(obs, spec) -> tuple[PolicyObservation, int | None]:
             raise BadRequest("observation/force_history: non-finite values in samples marked valid")
         v = np.where(m[:, None], v, 0.0)
         hist = History(v, np.full(FORCE_K, np.nan), m, not m.any())
-    held = 0.0
-    if "gripper_held" in spec.memory:
-        v = _array(obs, "observation/gripper_held", (1,), "fiub").astype(np.float64)
+    memory = dict.fromkeys(MEMORY_KEYS, 0.0)  # features the policy does not read stay 0
+    for name in spec.memory:
+        v = _array(obs, f"observation/{name}", (1,), "fiub").astype(np.float64)
         if not (np.isfinite(v[0]) and 0.0 <= v[0] <= 1.0):
-            raise BadRequest("observation/gripper_held must be in [0, 1]")
-        held = float(v[0])
+            raise BadRequest(f"observation/{name} must be in [0, 1]")
+        memory[name] = float(v[0])
     o = PolicyObservation(
         float(t_s),
         0,
@@ -138,7 +139,7 @@ def parse_observation(obs, spec) -> tuple[PolicyObservation, int | None]:
         images,
         interaction_gt=hist if spec.force_source == "gt" else None,
         interaction_est=hist if spec.force_source == "estimated" else None,
-        gripper_held=held,
+        memory=memory,
     )
     return o, seed
 
@@ -152,8 +153,8 @@ def request_from_observation(o: PolicyObservation, spec, noise_seed: int | None 
         h = o.interaction_est if spec.force_source == "estimated" else o.interaction_gt
         req["observation/force_history"] = h.values.astype(np.float32)
         req["observation/force_mask"] = h.mask.astype(bool)
-    if "gripper_held" in spec.memory:
-        req["observation/gripper_held"] = np.array([o.gripper_held], np.float32)
+    for name in spec.memory:
+        req[f"observation/{name}"] = np.array([o.memory[name]], np.float32)
     if noise_seed is not None:
         req["noise_seed"] = int(noise_seed)
     return req
