@@ -196,6 +196,8 @@ def _bench_success(args: argparse.Namespace) -> int:
     if (Path(args.out) / "trials.jsonl").exists() and not args.resume:
         raise ValueError(f"{args.out} already holds trials: pass --resume to continue, or a new --out")
     policies = dict(kv.split("=", 1) for kv in args.policies.split(",") if kv) if args.policies else None
+    if policies:  # RUN_A+RUN_B: training-run replicates of one force source
+        policies = {f: (v.split("+") if "+" in v else v) for f, v in policies.items()}
     run_bench(
         args.variants.split(","),
         args.tasks.split(","),
@@ -545,7 +547,10 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument("--first-seed", type=int, default=50000, help="fresh seeds, never used for training or tuning")
     bs.add_argument("--seeds", default=None, help="explicit seeds instead: A-B (inclusive) or a,b,c")
     bs.add_argument(
-        "--policies", default=None, help="checkpoints by force source, e.g. none=RUN_A,estimated=RUN_B,gt=RUN_C"
+        "--policies",
+        default=None,
+        help="checkpoints by force source, e.g. none=RUN_A,estimated=RUN_B,gt=RUN_C; "
+        "RUN_B1+RUN_B2: training-run replicates (trial seed s runs the (s mod R)-th)",
     )
     bs.add_argument("--workers", type=int, default=1, help="parallel trial processes (one core each)")
     bs.add_argument("--ray", default=None, help="run trials as Ray tasks: a cluster address, or 'local'")

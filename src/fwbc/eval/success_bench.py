@@ -3,9 +3,13 @@ bootstrap confidence intervals and paired differences (docs/benchmark.md).
 
 A trial is a pure function (variant, task, seed) → record (`run_trial`): the same seed builds the
 same scene, the same task randomisation and the same flow-matching noise for every variant, so
-variants are compared on paired trials. Trials run in-process, in `--workers` processes, or as Ray
-tasks (`--ray ADDRESS`, the optional `ray` extra); every finished record is appended to a resumable
-JSONL log (`fwbc.eval.trials.TrialLog`), so a killed run continues where it stopped.
+variants are compared on paired trials. A force source may be given several checkpoints (training runs
+of one recipe with different training seeds, `--policies estimated=RUN_A+RUN_B`): trial seed s then
+runs checkpoint s mod R, and every interval resamples the training runs as well as the trials in them
+(a two-level bootstrap), so a table reports the recipe, not one lucky run. Trials run in-process, in
+`--workers` processes, or as Ray tasks (`--ray ADDRESS`, the optional `ray` extra); every finished
+record is appended to a resumable JSONL log (`fwbc.eval.trials.TrialLog`), so a killed run continues
+where it stopped.
 
 Variants (policies by force source; the checkpoints are arguments, defaults in POLICIES):
   pi05       no force tokens, no compensation (the π0.5 baseline)
@@ -34,8 +38,8 @@ from fwbc.eval.operator_bench import VARIANTS as OPERATOR_VARIANTS
 from fwbc.eval.trials import TrialLog, check_names
 from fwbc.sim.tasks.base import N_STAGES
 
-# force source → the policy checkpoint (shipped name or folder) used for it
-POLICIES: dict[str, str] = {"none": "tiny_none", "estimated": "tiny_estimated", "gt": "tiny_gt"}
+# force source → the policy checkpoint (shipped name or folder) used for it; a list: training-run replicates
+POLICIES: dict[str, str | list[str]] = {"none": "tiny_none", "estimated": "tiny_estimated", "gt": "tiny_gt"}
 # the policy's execution settings a bench may fix for every policy variant (rollout's keywords)
 INFERENCE_SETTINGS = ("n_action_steps", "noise_scale", "rtc", "temporal_ensemble", "latency_ms", "arm_speed_limit_rps")
 HOLD_KI_PER_S = 4.0  # the odometry hold's integral gain (the operator bench's `hold` row)
@@ -81,11 +85,22 @@ def stain_family(seed: int) -> str:
     return "id" if seed % 3 == 0 else "ood"
 
 
+def replicate_for_seed(checkpoints: str | list[str], seed: int) -> tuple[str, int]:
+    """The checkpoint a trial seed runs and its replicate index: seed mod R over R training runs
+    (balanced over any run of consecutive seeds; the same for every variant, so pairs stay paired)."""
+    if isinstance(checkpoints, str):
+        return checkpoints, 0
+    if not checkpoints:
+        raise ValueError("a force source needs at least one checkpoint")
+    r = seed % len(checkpoints)
+    return checkpoints[r], r
+
+
 def run_trial(
     variant: str,
     task: str,
     seed: int,
-    policies: dict[str, str] | None = None,
+    policies: dict[str, str | list[str]] | None = None,
     video: str | None = None,
     max_seconds: float | None = None,
     task_params: tuple[str, ...] = (),
@@ -114,7 +129,7 @@ def run_trial(
         rec.update(variant=variant, task=task, policy="scripted operator")
         return rec
     inference = _check_inference(inference)
-    policy = (policies or POLICIES)[spec["force"]]
+    policy, replicate = replicate_for_seed((policies or POLICIES)[spec["force"]], seed)
     subscribers = []
     if video:
         from fwbc.runtime.video import VideoLog
@@ -148,6 +163,7 @@ def run_trial(
         "task": task,
         "seed": seed,
         "policy": str(policy),
+        "replicate": replicate,
         "stage": stage,
         "stages": [stage > k for k in range(N_STAGES)],
         "success": stage == N_STAGES,
@@ -178,7 +194,7 @@ def run_bench(
     seeds: list[int],
     out_dir: str | os.PathLike,
     *,
-    policies: dict[str, str] | None = None,
+    policies: dict[str, str | list[str]] | None = None,
     workers: int = 1,
     ray_address: str | None = None,
     videos: bool = True,
@@ -240,20 +256,37 @@ def run_bench(
 # ---------------------------------------------------------------- statistics
 
 
-def bootstrap_ci(x: np.ndarray, n_boot: int = 10_000, seed: int = 0) -> tuple[float, float]:
-    """95 % percentile-bootstrap interval of the mean of x (rows resampled with replacement)."""
+def bootstrap_ci(x: np.ndarray, n_boot: int = 10_000, seed: int = 0, clusters=None) -> tuple[float, float]:
+    """95 % percentile-bootstrap interval of the mean of x (rows resampled with replacement).
+    `clusters` (one label per row, e.g. the training run each trial used): two levels — the
+    clusters are resampled, then the rows within each drawn cluster, so the interval carries the
+    spread between training runs too; one cluster is the plain bootstrap."""
     x = np.asarray(x, dtype=float)
     if x.size == 0:
         return (float("nan"), float("nan"))
     rng = np.random.default_rng(seed)
-    means = x[rng.integers(0, x.size, size=(n_boot, x.size))].mean(axis=1)
+    labels = np.unique(clusters) if clusters is not None else np.zeros(1)
+    if len(labels) < 2:
+        means = x[rng.integers(0, x.size, size=(n_boot, x.size))].mean(axis=1)
+    else:
+        clusters = np.asarray(clusters)
+        groups = [x[clusters == c] for c in labels]
+        k = len(groups)
+        total, count = np.zeros(n_boot), np.zeros(n_boot)
+        for pick in rng.integers(0, k, size=(k, n_boot)):  # one drawn cluster per slot and replicate
+            sums = np.stack([g[rng.integers(0, g.size, size=(n_boot, g.size))].sum(axis=1) for g in groups])
+            total += sums[pick, np.arange(n_boot)]
+            count += np.array([g.size for g in groups])[pick]
+        means = total / count
     lo, hi = np.percentile(means, [2.5, 97.5])
     return (float(lo), float(hi))
 
 
-def _stage_matrix(rows: list[dict], variant: str, task: str) -> tuple[list[int], np.ndarray]:
+def _stage_matrix(rows: list[dict], variant: str, task: str) -> tuple[list[int], np.ndarray, list[int]]:
+    """Seeds, their stage flags (n, N_STAGES) and the replicate (training run) each one used."""
     rs = sorted((r for r in rows if r["variant"] == variant and r["task"] == task), key=lambda r: r["seed"])
-    return [r["seed"] for r in rs], np.array([r["stages"] for r in rs], dtype=float).reshape(-1, N_STAGES)
+    m = np.array([r["stages"] for r in rs], dtype=float).reshape(-1, N_STAGES)
+    return [r["seed"] for r in rs], m, [int(r.get("replicate", 0)) for r in rs]
 
 
 def summarise(rows: list[dict], variants: list[str], tasks: list[str]) -> dict:
@@ -262,24 +295,26 @@ def summarise(rows: list[dict], variants: list[str], tasks: list[str]) -> dict:
     cells = {}
     for v in variants:
         for t in tasks:
-            seeds, m = _stage_matrix(rows, v, t)
+            seeds, m, runs = _stage_matrix(rows, v, t)
             if not seeds:
                 continue
             cells[f"{v}/{t}"] = {
                 "variant": v,
                 "task": t,
                 "n": len(seeds),
+                "runs": len(set(runs)),
                 "stage_rate": m.mean(axis=0).tolist(),
-                "stage_ci": [bootstrap_ci(m[:, k]) for k in range(N_STAGES)],
+                "stage_ci": [bootstrap_ci(m[:, k], clusters=runs) for k in range(N_STAGES)],
                 "fell": int(sum(r["fell"] for r in rows if r["variant"] == v and r["task"] == t)),
             }
     components = {}
     for v in variants:
         comp = {}
         for name, t, k in COMPONENTS:
-            seeds, m = _stage_matrix(rows, v, t)
+            seeds, m, runs = _stage_matrix(rows, v, t)
             if seeds:
-                comp[name] = {"rate": float(m[:, k - 1].mean()), "ci": bootstrap_ci(m[:, k - 1]), "n": len(seeds)}
+                ci = bootstrap_ci(m[:, k - 1], clusters=runs)
+                comp[name] = {"rate": float(m[:, k - 1].mean()), "ci": ci, "n": len(seeds)}
         if len(comp) == len(COMPONENTS):
             comp["average"] = {"rate": float(np.mean([c["rate"] for c in comp.values()]))}
         components[v] = comp
@@ -287,17 +322,17 @@ def summarise(rows: list[dict], variants: list[str], tasks: list[str]) -> dict:
     for i, a in enumerate(variants):
         for b in variants[i + 1 :]:
             for t in tasks:
-                sa, ma = _stage_matrix(rows, a, t)
-                sb, mb = _stage_matrix(rows, b, t)
+                sa, ma, ra = _stage_matrix(rows, a, t)
+                sb, mb, rb = _stage_matrix(rows, b, t)
                 common = sorted(set(sa) & set(sb))
                 if not common:
                     continue
                 ia = [sa.index(s) for s in common]
                 ib = [sb.index(s) for s in common]
                 d = ma[ia, -1] - mb[ib, -1]
-                paired.append(
-                    {"a": a, "b": b, "task": t, "n": len(common), "diff": float(d.mean()), "ci": bootstrap_ci(d)}
-                )
+                runs = [f"{ra[i]}/{rb[j]}" for i, j in zip(ia, ib, strict=True)]  # the pair of training runs
+                ci = bootstrap_ci(d, clusters=runs)
+                paired.append({"a": a, "b": b, "task": t, "n": len(common), "diff": float(d.mean()), "ci": ci})
     return {"variants": variants, "tasks": tasks, "cells": cells, "components": components, "paired": paired}
 
 
@@ -320,7 +355,8 @@ def markdown(report: dict) -> str:
             c = report["cells"].get(f"{v}/{t}")
             if c:
                 stages = " | ".join(_pct(r, ci) for r, ci in zip(c["stage_rate"], c["stage_ci"], strict=True))
-                out.append(f"| {v} | {c['n']} | {stages} | {c['fell']} |")
+                n = f"{c['n']} ({c['runs']} runs)" if c.get("runs", 1) > 1 else str(c["n"])
+                out.append(f"| {v} | {n} | {stages} | {c['fell']} |")
         out.append("")
     cols = [c[0] for c in COMPONENTS]
     out += ["### Component ablation (success %, 95 % bootstrap CI)", ""]
@@ -397,11 +433,13 @@ def quality_points(rows: list[dict], task: str) -> dict[str, list[tuple[float, f
     delay 0 is the ×0 noise point (the undelayed ground truth)."""
     pts: dict[str, list] = {"noise": [], "delay": []}
     for v, spec in QUALITY_VARIANTS.items():
-        final = np.array([r["stages"][-1] for r in rows if r["variant"] == v and r["task"] == task], float)
-        if not final.size:
+        rs = [r for r in rows if r["variant"] == v and r["task"] == task]
+        if not rs:
             continue
+        final = np.array([r["stages"][-1] for r in rs], float)
         k, delay_s = spec["degraded"]
-        point = (float(final.mean()), bootstrap_ci(final), int(final.size))
+        ci = bootstrap_ci(final, clusters=[r.get("replicate", 0) for r in rs])
+        point = (float(final.mean()), ci, int(final.size))
         if delay_s == 0:
             pts["noise"].append((k, *point))
             if k == 0:
