@@ -34,7 +34,10 @@ def test_lists_a_folder_and_optionally_its_subfolders(tmp_path):
 
 
 def test_gripper_held_latches_after_a_held_grasp_and_not_on_a_passing_close():
-    from fwbc.data.collect import GRIPPER_HELD_FRAMES, GripperHeldLatch, gripper_held_sequence
+    from fwbc.data.collect import GRIPPER_HELD_FRAMES, GripperHeldLatch, memory_sequences
+
+    def gripper_held_sequence(q):
+        return memory_sequences(q)["gripper_held"]
 
     open_m, eraser_m, empty_m = 0.04, 0.023, 0.0
     passing = [open_m] * 5 + [0.02] + [empty_m] * 20  # an empty close crosses the band in one frame

@@ -84,7 +84,7 @@ class EpisodeSummary:
 
 
 # memory features (`--memory`): name → batch key; each (1,) per frame, in [0, 1]
-MEMORY_KEYS = {"gripper_held": "observation.gripper_held", "gripper_held_age": "observation.gripper_held_age"}
+MEMORY_KEYS = {n: f"observation.{n}" for n in ("gripper_held", "gripper_held_age")}
 MEMORY_KEY = MEMORY_KEYS["gripper_held"]
 # fingers stopped by something between the pads: open is 0.04 m, an empty close ≈ 0; the eraser
 # holds them at 0.023 m, the door handle at 0.010 m (the demonstrations' frames)
@@ -127,11 +127,6 @@ def memory_sequences(gripper_q_m: np.ndarray) -> dict[str, np.ndarray]:
     latch = GripperHeldLatch()
     rows = [latch.update(q) for q in np.asarray(gripper_q_m, float).reshape(-1)]
     return {n: np.array([r[n] for r in rows], np.float32) for n in MEMORY_KEYS}
-
-
-def gripper_held_sequence(gripper_q_m: np.ndarray) -> np.ndarray:
-    """`gripper_held` over one episode's frames."""
-    return memory_sequences(gripper_q_m)["gripper_held"]
 
 
 def body_height_m(leg_q: np.ndarray, fig) -> float:

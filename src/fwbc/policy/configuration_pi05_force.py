@@ -27,7 +27,6 @@ from fwbc.interaction.buffer import HISTORY_K
 FORCE_SOURCES = ("estimated", "gt", "none")
 SIZE_PRESETS = ("pi05", "tiny")
 MEMORY_FEATURES = tuple(MEMORY_KEYS)  # batch key observation.<name>, shape (1,), in [0, 1]
-assert all(k == f"{OBS_STR}.{n}" for n, k in MEMORY_KEYS.items())
 INTERACTION_PREFIX = f"{OBS_STR}.interaction"
 TINY_TOKENIZER = "fwbc:tiny"  # resolved to the tokenizer bundled with fwbc (fwbc.policy.tokenizer)
 
