@@ -550,7 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--policies",
         default=None,
         help="checkpoints by force source, e.g. none=RUN_A,estimated=RUN_B,gt=RUN_C; "
-        "RUN_B1+RUN_B2: training-run replicates (trial seed s runs the (s mod R)-th)",
+        "RUN_B1+RUN_B2: training-run replicates (three consecutive trial seeds per run, in turn)",
     )
     bs.add_argument("--workers", type=int, default=1, help="parallel trial processes (one core each)")
     bs.add_argument("--ray", default=None, help="run trials as Ray tasks: a cluster address, or 'local'")

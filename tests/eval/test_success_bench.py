@@ -86,8 +86,11 @@ def test_bench_resumes_refuses_other_settings_and_reports(tmp_path):
 
 
 def test_training_run_replicates_are_assigned_by_seed_and_widen_the_intervals(tmp_path):
-    # two training runs of `estimated`: seeds alternate between them; run 0 always crosses, run 1 never
-    assert sb.replicate_for_seed(["A", "B", "C"], 7) == ("B", 1) and sb.replicate_for_seed("A", 7) == ("A", 0)
+    # two training runs of `estimated`: blocks of three seeds alternate; run 0 always crosses, run 1 never
+    assert sb.replicate_for_seed(["A", "B", "C"], 7) == ("C", 2) and sb.replicate_for_seed("A", 7) == ("A", 0)
+    for r in range(3):  # every run gets wiping's 1 : 2 stain mix
+        fams = [sb.stain_family(s) for s in range(50000, 50036) if sb.replicate_for_seed(["A", "B", "C"], s)[1] == r]
+        assert fams.count("ood") == 2 * fams.count("id") > 0
     with pytest.raises(ValueError, match="at least one"):
         sb.replicate_for_seed([], 1)
     seen = []
@@ -100,17 +103,17 @@ def test_training_run_replicates_are_assigned_by_seed_and_widen_the_intervals(tm
                 "stages": [stage > k for k in range(5)], "success": stage == 5, "fell": False}  # fmt: skip
 
     out = tmp_path / "reps"
-    seeds = list(range(40))
+    seeds = list(range(36))
     sb.run_bench(["fwbc"], ["door"], seeds, out, policies={"estimated": ["A", "B"]}, trial=trial, videos=False,
                  progress=False)  # fmt: skip
-    assert [c for s, c in sorted(seen)] == ["A", "B"] * 20
+    assert [c for s, c in sorted(seen)][:12] == ["A"] * 3 + ["B"] * 3 + ["A"] * 3 + ["B"] * 3
     cell = json.loads((out / "summary.json").read_text())["cells"]["fwbc/door"]
     assert cell["runs"] == 2 and cell["stage_rate"][-1] == 0.5
     lo, hi = cell["stage_ci"][-1]
-    plain = sb.bootstrap_ci(np.r_[np.ones(20), np.zeros(20)])
+    plain = sb.bootstrap_ci(np.r_[np.ones(18), np.zeros(18)])
     assert lo < plain[0] and hi > plain[1]  # the spread between the two runs widens the interval
     assert (lo, hi) == (0.0, 1.0)  # two runs that disagree completely: the recipe could be either
-    assert "| fwbc | 40 (2 runs) |" in (out / "table.md").read_text()
+    assert "| fwbc | 36 (2 runs) |" in (out / "table.md").read_text()
     # within a single cluster the two-level bootstrap is the plain one
     x = np.r_[np.ones(13), np.zeros(12)]
     assert sb.bootstrap_ci(x, clusters=np.zeros(25)) == sb.bootstrap_ci(x)

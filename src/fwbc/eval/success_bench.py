@@ -3,13 +3,13 @@ bootstrap confidence intervals and paired differences (docs/benchmark.md).
 
 A trial is a pure function (variant, task, seed) → record (`run_trial`): the same seed builds the
 same scene, the same task randomisation and the same flow-matching noise for every variant, so
-variants are compared on paired trials. A force source may be given several checkpoints (training runs
-of one recipe with different training seeds, `--policies estimated=RUN_A+RUN_B`): trial seed s then
-runs checkpoint s mod R, and every interval resamples the training runs as well as the trials in them
-(a two-level bootstrap), so a table reports the recipe, not one lucky run. Trials run in-process, in
-`--workers` processes, or as Ray tasks (`--ray ADDRESS`, the optional `ray` extra); every finished
-record is appended to a resumable JSONL log (`fwbc.eval.trials.TrialLog`), so a killed run continues
-where it stopped.
+variants are compared on paired trials. A force source may be given several checkpoints (training
+runs of one recipe with different training seeds, `--policies estimated=RUN_A+RUN_B`): trial seeds
+then run the checkpoints in turn, three consecutive seeds each (`replicate_for_seed`), and every
+interval resamples the training runs as well as the trials in them (a two-level bootstrap), so a
+table reports the recipe, not one lucky run. Trials run in-process, in `--workers` processes, or as
+Ray tasks (`--ray ADDRESS`, the optional `ray` extra); every finished record is appended to a
+resumable JSONL log (`fwbc.eval.trials.TrialLog`), so a killed run continues where it stopped.
 
 Variants (policies by force source; the checkpoints are arguments, defaults in POLICIES):
   pi05       no force tokens, no compensation (the π0.5 baseline)
@@ -86,13 +86,16 @@ def stain_family(seed: int) -> str:
 
 
 def replicate_for_seed(checkpoints: str | list[str], seed: int) -> tuple[str, int]:
-    """The checkpoint a trial seed runs and its replicate index: seed mod R over R training runs
-    (balanced over any run of consecutive seeds; the same for every variant, so pairs stay paired)."""
+    """The checkpoint a trial seed runs and its replicate index: blocks of three consecutive seeds
+    per training run, the runs in turn ((seed // 3) mod R). Blocks of three, because wiping's stain
+    family is seed mod 3 (`stain_family`): each run then gets the 1 : 2 in-domain : out-of-domain mix,
+    where seed mod R would give one run every in-domain board when R = 3. The same for every variant,
+    so pairs stay paired."""
     if isinstance(checkpoints, str):
         return checkpoints, 0
     if not checkpoints:
         raise ValueError("a force source needs at least one checkpoint")
-    r = seed % len(checkpoints)
+    r = (seed // 3) % len(checkpoints)
     return checkpoints[r], r
 
 
