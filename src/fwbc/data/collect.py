@@ -90,8 +90,9 @@ MEMORY_KEY = MEMORY_KEYS["gripper_held"]
 # holds them at 0.023 m, the door handle at 0.010 m (the demonstrations' frames)
 GRIPPER_HELD_Q_M = (0.005, 0.035)
 GRIPPER_HELD_FRAMES = 8  # ≈ 0.5 s at 15 Hz; a close or an opening crosses the band within a frame
-# `gripper_held_age` reaches 1 this long after the latch: the demonstrations lift the eraser within
-# 3 s of it and put it back 21–49 s after it, so 10 s tells the two apart with room on both sides
+# `gripper_held_age` reaches 1 this long after the latch: the 54 wiping demonstrations lift the eraser
+# (stage Pick, 2 cm) 0.6–0.7 s after it and open the gripper to put it back 20–49 s after it, so 10 s
+# tells the two apart with room on both sides
 GRIPPER_HELD_AGE_FULL_S = 10.0
 
 

@@ -152,7 +152,7 @@ class ControlLoop:
         self.tracker = StageTracker()
         self.stage_times: list[float] = []
         self.prev_nom = np.zeros(3)  # the actor's previous nominal base command (observation.state)
-        self.gripper_held = GripperHeldLatch()  # the memory features, updated on every frame
+        self.memory_latch = GripperHeldLatch()  # the memory features, updated on every frame
         self.last_sample_t = -math.inf
         self.last_estimate: Estimate | None = None
         self._imu_prev, self._imu_same = None, 0
@@ -220,7 +220,7 @@ class ControlLoop:
         hist_gt: History | None = self.gt_buf.history_at(s.t_s) if self.world is not None else None
         hist_est: History | None = self.est_buf.history_at(s.t_s) if self.est is not None else None
         state = policy_state(s, self.prev_nom, self.figures)
-        memory = self.gripper_held.update(s.gripper_q)
+        memory = self.memory_latch.update(s.gripper_q)
         return PolicyObservation(s.t_s, k, state, self.task_text, images, hist_gt, hist_est, memory)
 
     # ---- one tick ----------------------------------------------------------------------------

@@ -66,8 +66,9 @@ class PolicyObservation:
     images: dict[str, np.ndarray] = field(default_factory=dict)  # camera → (H, W, 3) uint8
     interaction_gt: History | None = None
     interaction_est: History | None = None
-    # `GripperHeldLatch`'s features, name → value in [0, 1] (read by policies trained with --memory)
-    memory: dict[str, float] = field(default_factory=lambda: dict.fromkeys(MEMORY_KEYS, 0.0))
+    # `GripperHeldLatch`'s features, name → value in [0, 1] (read by policies trained with --memory;
+    # a feature absent here reaches the policy as 0)
+    memory: dict[str, float] = field(default_factory=dict)
 
 
 def policy_batch(obs: PolicyObservation, cameras: tuple[str, ...], force_source: str) -> dict:

@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fwbc.data.collect import MEMORY_KEYS
 from fwbc.interaction.buffer import BufferConfig, History
 from fwbc.runtime.observation import N_STATE, PolicyObservation
 
@@ -125,7 +124,7 @@ def parse_observation(obs, spec) -> tuple[PolicyObservation, int | None]:
             raise BadRequest("observation/force_history: non-finite values in samples marked valid")
         v = np.where(m[:, None], v, 0.0)
         hist = History(v, np.full(FORCE_K, np.nan), m, not m.any())
-    memory = dict.fromkeys(MEMORY_KEYS, 0.0)  # features the policy does not read stay 0
+    memory = {}  # only the features the policy reads
     for name in spec.memory:
         v = _array(obs, f"observation/{name}", (1,), "fiub").astype(np.float64)
         if not (np.isfinite(v[0]) and 0.0 <= v[0] <= 1.0):
@@ -154,7 +153,7 @@ def request_from_observation(o: PolicyObservation, spec, noise_seed: int | None 
         req["observation/force_history"] = h.values.astype(np.float32)
         req["observation/force_mask"] = h.mask.astype(bool)
     for name in spec.memory:
-        req[f"observation/{name}"] = np.array([o.memory[name]], np.float32)
+        req[f"observation/{name}"] = np.array([o.memory.get(name, 0.0)], np.float32)  # absent: 0, as policy_batch
     if noise_seed is not None:
         req["noise_seed"] = int(noise_seed)
     return req
