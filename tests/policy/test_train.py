@@ -1,6 +1,7 @@
 """`fwbc policy train` / `eval-offline` end to end on a real (small) collected dataset."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -16,8 +17,14 @@ def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys, monkeyp
     args += ["--augment", "shift=2,brightness=0.1"]
     assert main([*args, "--steps", "3"]) == 0
     state = json.loads((out / "last" / "training_state" / "training_step.json").read_text())
-    assert state["step"] == 3
+    assert state["step"] == 3 and state["steps_planned"] == 3
     first, _, _ = load_policy(out)
+    unfinished = tmp_path / "unfinished"  # the same checkpoint as a run started for 8 steps
+    shutil.copytree(out / "last", unfinished / "last")
+    state_file = unfinished / "last" / "training_state" / "training_step.json"
+    state_file.write_text(json.dumps({**state, "steps_planned": 8}))
+    with pytest.warns(UserWarning, match="step 3 of 8"):
+        load_policy(unfinished)
     assert main([*args, "--steps", "5"]) == 2  # an existing run is never overwritten silently
     assert "--resume" in capsys.readouterr().err
     assert main([*args[:-2], "--steps", "5", "--resume"]) == 2  # resumed with other settings: refused

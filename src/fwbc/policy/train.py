@@ -23,6 +23,7 @@ import json
 import math
 import os
 import shutil
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -162,6 +163,7 @@ def save_checkpoint(
     save_scheduler_state(scheduler, tmp / "training_state")
     state = {
         "step": step,
+        "steps_planned": args.steps,  # so that a reader can tell an unfinished run's checkpoint (load_policy)
         "seed": args.seed,
         "force": args.force,
         "preset": args.preset,
@@ -194,9 +196,11 @@ def save_processors(cfg: PI05ForceConfig, stats: dict, folder: Path) -> None:
     post.save_pretrained(folder)
 
 
-def load_policy(checkpoint: str | os.PathLike):
+def load_policy(checkpoint: str | os.PathLike, warn_unfinished: bool = True):
     """(policy, preprocessor, postprocessor) from a `fwbc policy train` checkpoint folder
-    (OUT, OUT/last or OUT/last/pretrained_model), or a shipped one by name ("tiny_estimated", …)."""
+    (OUT, OUT/last or OUT/last/pretrained_model), or a shipped one by name ("tiny_estimated", …).
+    Warns when the folder is a run's intermediate checkpoint (step < the steps it was started for):
+    evaluating a run that is still training gives figures of a policy nobody meant to ship."""
     from fwbc.policy.modeling_pi05_force import PI05ForcePolicy
     from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
 
@@ -209,6 +213,15 @@ def load_policy(checkpoint: str | os.PathLike):
             break
     else:
         raise FileNotFoundError(f"{checkpoint}: no pi05_force checkpoint (model.safetensors + dataset_stats)")
+    state_file = p.parent / "training_state" / "training_step.json"
+    if warn_unfinished and state_file.exists():
+        state = json.loads(state_file.read_text())
+        if state.get("steps_planned") is not None and state["step"] < state["steps_planned"]:
+            warnings.warn(
+                f"{checkpoint}: checkpoint of step {state['step']} of {state['steps_planned']} "
+                "(its training has not finished or was interrupted)",
+                stacklevel=2,
+            )
     policy = PI05ForcePolicy.from_pretrained(p, local_files_only=True)
     stats = tensors_to_stats(load_file(str(p / "dataset_stats.safetensors")))
     pre, post = make_pi05_force_pre_post_processors(policy.config, stats)
@@ -280,7 +293,7 @@ def train(args: TrainArgs) -> Path:
         start_step = int(state["step"])
         if start_step >= args.steps:  # already finished: nothing to load or train
             return last
-        policy, _, _ = load_policy(last)
+        policy, _, _ = load_policy(last, warn_unfinished=False)
         cfg = policy.config
         if args.ema_decay > 0:  # the loaded weights are the average: it resumes as the EMA, raw weights underneath
             ema = WeightEMA(policy, args.ema_decay, int(state["ema_updates"]))
