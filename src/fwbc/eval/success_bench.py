@@ -309,6 +309,11 @@ def summarise(rows: list[dict], variants: list[str], tasks: list[str]) -> dict:
                 "stage_rate": m.mean(axis=0).tolist(),
                 "stage_ci": [bootstrap_ci(m[:, k], clusters=runs) for k in range(N_STAGES)],
                 "fell": int(sum(r["fell"] for r in rows if r["variant"] == v and r["task"] == t)),
+                # final-stage success of each training run on its own seeds: the spread the intervals carry
+                "by_run": [
+                    {"run": k, "n": int(sum(np.equal(runs, k))), "final": float(m[np.equal(runs, k), -1].mean())}
+                    for k in sorted(set(runs))
+                ],
             }
     components = {}
     for v in variants:
@@ -361,6 +366,18 @@ def markdown(report: dict) -> str:
                 n = f"{c['n']} ({c['runs']} runs)" if c.get("runs", 1) > 1 else str(c["n"])
                 out.append(f"| {v} | {n} | {stages} | {c['fell']} |")
         out.append("")
+        multi = [v for v in report["variants"] if report["cells"].get(f"{v}/{t}", {}).get("runs", 1) > 1]
+        if multi:  # which training run the successes came from
+            n_runs = max(report["cells"][f"{v}/{t}"]["runs"] for v in multi)
+            out += [f"Final stage ({names[-1]}) per training run, successes / trials:", ""]
+            out += ["| variant | " + " | ".join(f"run {k}" for k in range(n_runs)) + " |", "|---|" + "---|" * n_runs]
+            for v in multi:
+                by = {b["run"]: b for b in report["cells"][f"{v}/{t}"]["by_run"]}
+                row = [
+                    f"{round(by[k]['final'] * by[k]['n'])} / {by[k]['n']}" if k in by else "–" for k in range(n_runs)
+                ]
+                out.append(f"| {v} | " + " | ".join(row) + " |")
+            out.append("")
     cols = [c[0] for c in COMPONENTS]
     out += ["### Component ablation (success %, 95 % bootstrap CI)", ""]
     out += ["| variant | " + " | ".join(cols) + " | average |", "|---|" + "---|" * (len(cols) + 1)]
