@@ -113,9 +113,14 @@ def test_training_run_replicates_are_assigned_by_seed_and_widen_the_intervals(tm
     plain = sb.bootstrap_ci(np.r_[np.ones(18), np.zeros(18)])
     assert lo < plain[0] and hi > plain[1]  # the spread between the two runs widens the interval
     assert (lo, hi) == (0.0, 1.0)  # two runs that disagree completely: the recipe could be either
-    assert cell["by_run"] == [{"run": 0, "n": 18, "final": 1.0}, {"run": 1, "n": 18, "final": 0.0}]
+    assert cell["by_run"] == [{"run": 0, "n": 18, "successes": 18}, {"run": 1, "n": 18, "successes": 0}]
     table = (out / "table.md").read_text()
     assert "| fwbc | 36 (2 runs) |" in table and "| fwbc | 18 / 18 | 0 / 18 |" in table
+    # three runs, seeds that reach only runs 0 and 2: the per-run table keeps run 2 in its own column
+    gap = sb.run_bench(["fwbc"], ["door"], [0, 1, 6, 7], tmp_path / "gap", policies={"estimated": ["A", "B", "C"]},
+                       trial=trial, videos=False, progress=False)  # fmt: skip
+    assert sorted({r["replicate"] for r in gap}) == [0, 2]
+    assert "| fwbc | 2 / 2 | – | 0 / 2 |" in (tmp_path / "gap" / "table.md").read_text()
     # within a single cluster the two-level bootstrap is the plain one
     x = np.r_[np.ones(13), np.zeros(12)]
     assert sb.bootstrap_ci(x, clusters=np.zeros(25)) == sb.bootstrap_ci(x)

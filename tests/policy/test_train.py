@@ -2,6 +2,7 @@
 
 import json
 import shutil
+import warnings
 
 import numpy as np
 import pytest
@@ -18,7 +19,9 @@ def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys, monkeyp
     assert main([*args, "--steps", "3"]) == 0
     state = json.loads((out / "last" / "training_state" / "training_step.json").read_text())
     assert state["step"] == 3 and state["steps_planned"] == 3
-    first, _, _ = load_policy(out)
+    with warnings.catch_warnings():  # a finished run's checkpoint loads without the warning
+        warnings.filterwarnings("error", message=".*training has not finished")
+        first, _, _ = load_policy(out)
     unfinished = tmp_path / "unfinished"  # the same checkpoint as a run started for 8 steps
     shutil.copytree(out / "last", unfinished / "last")
     state_file = unfinished / "last" / "training_state" / "training_step.json"

@@ -79,23 +79,25 @@ COMPONENTS = (
 )
 
 
+STAIN_PERIOD = 3  # wiping's stains: one in-domain seed, then two out-of-domain ones (the paper's 1 : 2)
+
+
 def stain_family(seed: int) -> str:
     """Wiping's stain set for a seed: in-domain for one seed in three, out-of-domain for the other
-    two (the paper's 1 : 2), exact over every block of three consecutive seeds."""
-    return "id" if seed % 3 == 0 else "ood"
+    two (the paper's 1 : 2), exact over every block of STAIN_PERIOD consecutive seeds."""
+    return "id" if seed % STAIN_PERIOD == 0 else "ood"
 
 
 def replicate_for_seed(checkpoints: str | list[str], seed: int) -> tuple[str, int]:
-    """The checkpoint a trial seed runs and its replicate index: blocks of three consecutive seeds
-    per training run, the runs in turn ((seed // 3) mod R). Blocks of three, because wiping's stain
-    family is seed mod 3 (`stain_family`): each run then gets the 1 : 2 in-domain : out-of-domain mix,
-    where seed mod R would give one run every in-domain board when R = 3. The same for every variant,
-    so pairs stay paired."""
+    """The checkpoint a trial seed runs and its replicate index: blocks of STAIN_PERIOD (3) consecutive
+    seeds per training run, the runs in turn ((seed // 3) mod R). Blocks of the stain period, so that
+    each run gets wiping's 1 : 2 in-domain : out-of-domain mix (`stain_family`), where seed mod R would
+    give one run every in-domain board when R = 3. The same for every variant, so pairs stay paired."""
     if isinstance(checkpoints, str):
         return checkpoints, 0
     if not checkpoints:
         raise ValueError("a force source needs at least one checkpoint")
-    r = (seed // 3) % len(checkpoints)
+    r = (seed // STAIN_PERIOD) % len(checkpoints)
     return checkpoints[r], r
 
 
@@ -311,7 +313,7 @@ def summarise(rows: list[dict], variants: list[str], tasks: list[str]) -> dict:
                 "fell": int(sum(r["fell"] for r in rows if r["variant"] == v and r["task"] == t)),
                 # final-stage success of each training run on its own seeds: the spread the intervals carry
                 "by_run": [
-                    {"run": k, "n": int(sum(np.equal(runs, k))), "final": float(m[np.equal(runs, k), -1].mean())}
+                    {"run": k, "n": int(np.equal(runs, k).sum()), "successes": int(m[np.equal(runs, k), -1].sum())}
                     for k in sorted(set(runs))
                 ],
             }
@@ -368,14 +370,13 @@ def markdown(report: dict) -> str:
         out.append("")
         multi = [v for v in report["variants"] if report["cells"].get(f"{v}/{t}", {}).get("runs", 1) > 1]
         if multi:  # which training run the successes came from
-            n_runs = max(report["cells"][f"{v}/{t}"]["runs"] for v in multi)
+            # run indices, not the count of runs present: a cell may lack a run (too few seeds)
+            n_runs = 1 + max(b["run"] for v in multi for b in report["cells"][f"{v}/{t}"]["by_run"])
             out += [f"Final stage ({names[-1]}) per training run, successes / trials:", ""]
             out += ["| variant | " + " | ".join(f"run {k}" for k in range(n_runs)) + " |", "|---|" + "---|" * n_runs]
             for v in multi:
                 by = {b["run"]: b for b in report["cells"][f"{v}/{t}"]["by_run"]}
-                row = [
-                    f"{round(by[k]['final'] * by[k]['n'])} / {by[k]['n']}" if k in by else "–" for k in range(n_runs)
-                ]
+                row = [f"{by[k]['successes']} / {by[k]['n']}" if k in by else "–" for k in range(n_runs)]
                 out.append(f"| {v} | " + " | ".join(row) + " |")
             out.append("")
     cols = [c[0] for c in COMPONENTS]
