@@ -150,6 +150,7 @@ def test_real_trials_in_process_and_in_workers_agree(tmp_path):
     rec = sb.run_trial("pi05_hold", "door", 7, max_seconds=1.5)
     assert rec["policy"] == sb.POLICIES["none"] and rec["seconds"] == pytest.approx(1.5, abs=0.01)
     assert rec["stages"] == [False] * 5 and rec["query"]["n"] >= 2
+    assert rec["policy_step"] is None  # a shipped checkpoint carries no training state
     rows = sb.run_bench(
         ["pi05_hold", "fwbc"], ["door"], [7], tmp_path, workers=2, max_seconds=1.5, videos=False, progress=False
     )

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from fwbc.cli import main
-from fwbc.policy.train import load_policy
+from fwbc.policy.train import checkpoint_step, load_policy
 
 
 def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys, monkeypatch):
@@ -28,6 +28,13 @@ def test_train_resume_and_eval_offline(policy_dataset, tmp_path, capsys, monkeyp
     state_file.write_text(json.dumps({**state, "steps_planned": 8}))
     with pytest.warns(UserWarning, match="step 3 of 8"):
         load_policy(unfinished)
+    # the step travels with every rollout of the checkpoint (LocalPolicy → rollout summary → bench record)
+    from fwbc.runtime.actors import LocalPolicy
+
+    assert checkpoint_step(out) == {"step": 3, "steps_planned": 3}
+    with pytest.warns(UserWarning, match="step 3 of 8"):
+        local = LocalPolicy(unfinished / "last" / "pretrained_model")
+    assert local.checkpoint_step == {"step": 3, "steps_planned": 8}
     assert main([*args, "--steps", "5"]) == 2  # an existing run is never overwritten silently
     assert "--resume" in capsys.readouterr().err
     assert main([*args[:-2], "--steps", "5", "--resume"]) == 2  # resumed with other settings: refused

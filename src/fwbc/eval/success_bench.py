@@ -168,6 +168,7 @@ def run_trial(
         "task": task,
         "seed": seed,
         "policy": str(policy),
+        "policy_step": r.get("policy_step"),  # {"step", "steps_planned"} of the checkpoint the trial ran
         "replicate": replicate,
         "stage": stage,
         "stages": [stage > k for k in range(N_STAGES)],

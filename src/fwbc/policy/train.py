@@ -196,32 +196,43 @@ def save_processors(cfg: PI05ForceConfig, stats: dict, folder: Path) -> None:
     post.save_pretrained(folder)
 
 
-def load_policy(checkpoint: str | os.PathLike, warn_unfinished: bool = True):
-    """(policy, preprocessor, postprocessor) from a `fwbc policy train` checkpoint folder
-    (OUT, OUT/last or OUT/last/pretrained_model), or a shipped one by name ("tiny_estimated", …).
-    Warns when the folder is a run's intermediate checkpoint (step < the steps it was started for):
-    evaluating a run that is still training gives figures of a policy nobody meant to ship."""
-    from fwbc.policy.modeling_pi05_force import PI05ForcePolicy
-    from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
-
+def resolve_checkpoint(checkpoint: str | os.PathLike) -> Path:
+    """The pretrained_model folder of a `fwbc policy train` checkpoint (OUT, OUT/last or
+    OUT/last/pretrained_model), or of a shipped one by name ("tiny_estimated", …)."""
     p = Path(checkpoint)
     if not p.exists() and str(checkpoint) in SHIPPED:
         p = shipped(str(checkpoint))
     for cand in (p, p / "pretrained_model", p / "last" / "pretrained_model"):
         if (cand / "model.safetensors").exists() and (cand / "dataset_stats.safetensors").exists():
-            p = cand
-            break
-    else:
-        raise FileNotFoundError(f"{checkpoint}: no pi05_force checkpoint (model.safetensors + dataset_stats)")
-    state_file = p.parent / "training_state" / "training_step.json"
-    if warn_unfinished and state_file.exists():
-        state = json.loads(state_file.read_text())
-        if state.get("steps_planned") is not None and state["step"] < state["steps_planned"]:
-            warnings.warn(
-                f"{checkpoint}: checkpoint of step {state['step']} of {state['steps_planned']} "
-                "(its training has not finished or was interrupted)",
-                stacklevel=2,
-            )
+            return cand
+    raise FileNotFoundError(f"{checkpoint}: no pi05_force checkpoint (model.safetensors + dataset_stats)")
+
+
+def checkpoint_step(checkpoint: str | os.PathLike) -> dict | None:
+    """{"step", "steps_planned"} of a checkpoint from its run's training_state (None for a folder
+    without one, e.g. a shipped checkpoint; steps_planned is None for runs older than the key)."""
+    state_file = resolve_checkpoint(checkpoint).parent / "training_state" / "training_step.json"
+    if not state_file.exists():
+        return None
+    state = json.loads(state_file.read_text())
+    return {"step": int(state["step"]), "steps_planned": state.get("steps_planned")}
+
+
+def load_policy(checkpoint: str | os.PathLike, warn_unfinished: bool = True):
+    """(policy, preprocessor, postprocessor) from a checkpoint folder or shipped name (resolve_checkpoint).
+    Warns when the folder is a run's intermediate checkpoint (step < the steps it was started for):
+    evaluating a run that is still training gives figures of a policy nobody meant to ship."""
+    from fwbc.policy.modeling_pi05_force import PI05ForcePolicy
+    from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
+
+    p = resolve_checkpoint(checkpoint)
+    state = checkpoint_step(p) if warn_unfinished else None
+    if state and state["steps_planned"] is not None and state["step"] < state["steps_planned"]:
+        warnings.warn(
+            f"{checkpoint}: checkpoint of step {state['step']} of {state['steps_planned']} "
+            "(its training has not finished or was interrupted)",
+            stacklevel=2,
+        )
     policy = PI05ForcePolicy.from_pretrained(p, local_files_only=True)
     stats = tensors_to_stats(load_file(str(p / "dataset_stats.safetensors")))
     pre, post = make_pi05_force_pre_post_processors(policy.config, stats)

@@ -557,9 +557,10 @@ class LocalPolicy:
         noise_scale: float | None = None,
     ):
 
-        from fwbc.policy.train import load_policy
+        from fwbc.policy.train import checkpoint_step, load_policy
 
         self.policy, self.pre, self.post = load_policy(checkpoint)
+        self.checkpoint_step = checkpoint_step(checkpoint)  # recorded with each rollout (provenance)
         self.policy.eval()
         self.spec = PolicySpec.from_config(self.policy.config)
         check_compatible(self.spec, image_px)

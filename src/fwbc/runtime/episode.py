@@ -290,6 +290,7 @@ def rollout(
     if rtc and temporal_ensemble is not None:
         raise ValueError("choose one of RTC and temporal ensembling: both decide how consecutive chunks join")
     infer = infer or make_policy(policy, seed, rtc=rtc, api_key=api_key, noise_scale=noise_scale)
+    policy_step = getattr(infer, "checkpoint_step", None)  # read before a fault wrapper hides it
     spec = infer.spec
     task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config, task_params)
     chain = CompensationChain.shipped() if compensation != "off" else None
@@ -343,6 +344,7 @@ def rollout(
             cams.close()
     summary = {
         "policy": str(policy),
+        "policy_step": policy_step,
         "task": task_name,
         "seed": seed,
         "compensation": compensation,
