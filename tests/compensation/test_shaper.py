@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fwbc.compensation.shaper import Shaper, ShaperConfig, inputs_valid
+from fwbc.compensation.shaper import Shaper, ShaperConfig, inputs_valid, posture_within_envelope
 from fwbc.robot.interface import CONTROL_DT_S
 
 CFG = ShaperConfig()
@@ -83,3 +83,22 @@ def test_input_validity_gate():
     assert not inputs_valid(CFG, np.array([np.nan, 0, 0, 0, 0, 0]), np.zeros(2), np.zeros(3))
     assert not inputs_valid(CFG, np.array([1e4, 0, 0, 0, 0, 0]), np.zeros(2), np.zeros(3))
     assert not inputs_valid(CFG, np.zeros(6), np.array([1.0, 0.0]), np.zeros(3))
+
+
+def test_posture_guard_yields_along_the_slew_limit_and_reopens():
+    roll_max, pitch_max = CFG.posture_guard_rad
+    assert posture_within_envelope(CFG, [roll_max, -pitch_max])
+    assert not posture_within_envelope(CFG, [0.0, -1.01 * pitch_max])  # tipping back
+    assert not posture_within_envelope(CFG, [1.01 * roll_max, 0.0])
+    assert not posture_within_envelope(CFG, [np.nan, 0.0]) and not posture_within_envelope(CFG, [0.0])
+    sh = Shaper(CFG)
+    for k in range(200):
+        sh.step(k * CONTROL_DT_S, [0.1, 0.0, 0.0], [0.05, 0.0, 0.0], 0.0)
+    assert sh.state.r[0] > 0.09
+    ramp = int(0.1 / (CFG.slew_per_s[0] * CONTROL_DT_S)) + 1
+    outs = [sh.step((200 + k) * CONTROL_DT_S, [0.1, 0, 0], [0.05, 0, 0], 0.0, posture_ok=False) for k in range(ramp)]
+    assert all(o.gated and o.reason == "posture outside the compensation's envelope" for o in outs)
+    assert np.all(np.abs(np.diff([o.residual[0] for o in outs])) <= CFG.slew_per_s[0] * CONTROL_DT_S + 1e-12)
+    assert outs[-1].residual[0] == 0.0 and outs[-1].u_exec[0] == 0.05  # the nominal command alone
+    back = [sh.step((300 + k) * CONTROL_DT_S, [0.1, 0, 0], [0.05, 0, 0], 0.0) for k in range(200)]
+    assert not back[-1].gated and back[-1].residual[0] > 0.09  # back inside: the residual returns

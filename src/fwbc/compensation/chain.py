@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fwbc.compensation.generator import Generator, PostureReference, generator_inputs
-from fwbc.compensation.shaper import Shaper, ShaperConfig, ShaperOutput, inputs_valid
+from fwbc.compensation.shaper import Shaper, ShaperConfig, ShaperOutput, inputs_valid, posture_within_envelope
 from fwbc.data.checkpoint import shipped
 from fwbc.interaction import ContactDescriptor, WrenchProjector, contact_descriptor_batch
 from fwbc.robot.interface import ProprioSample
@@ -80,12 +80,14 @@ class CompensationChain:
         _, w_body, _ = self.proj.step(s.arm_q, tau) if valid else (None, np.full(6, np.nan), None)
         dev = self.posture.step(s.imu_quat_wxyz, s.imu_gyro, float(d[0]) if d_ok else math.inf)
         ok = valid and d_ok and inputs_valid(self.shaper.cfg, w_body, dev[:2], dev[2:])
-        if ok:
+        posture_ok = posture_within_envelope(self.shaper.cfg, dev[:2])
+        if ok and posture_ok:
             x, cues = generator_inputs(w_body, dev, np.nan_to_num(np.asarray(u_nom, float)), s.gripper_q, d)
             proposal = self.gen(x[0], cues[0])
         else:
             proposal = np.zeros(3)
-        shaped = self.shaper.step(s.t_s if t_now_s is None else t_now_s, proposal, u_nom, estimate_age_s, ok)
+        t = s.t_s if t_now_s is None else t_now_s
+        shaped = self.shaper.step(t, proposal, u_nom, estimate_age_s, ok, posture_ok)
         return ChainOutput(shaped.u_exec, shaped.residual, proposal, w_body, shaped)
 
 

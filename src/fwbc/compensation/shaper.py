@@ -1,8 +1,9 @@
 """Bounded shaping of the base-velocity residual (paper Eqs. 17–19) and its safety gates.
 
 Per 200 Hz tick, from the generator's bounded residual r (Δvx, Δvy, Δωz):
-  1. gates: a stale force estimate (older than `max_estimate_age_s`) or invalid IMU / load values
-     (non-finite or outside physical ranges) set the *target* to zero;
+  1. gates: a stale force estimate (older than `max_estimate_age_s`), invalid IMU / load values
+     (non-finite or outside physical ranges) or a posture outside the compensation's envelope
+     (`posture_guard_rad`, checked by the chain: `posture_within_envelope`) set the *target* to zero;
   2. deadband: |r_i| ≤ db_i → 0, outside shifted by db_i (continuous, no step at the edge);
   3. first-order low-pass with time constant `lpf_tau_s`;
   4. headroom: the target is limited to what the WBC's command limits leave around u_nom;
@@ -39,6 +40,10 @@ class ShaperConfig:
     max_body_moment_nm: float = 200.0
     max_tilt_rad: float = 0.6
     max_rate_rps: float = 10.0
+    # the posture envelope the compensation acts in (roll, pitch deviation Δη, rad): 1.5 × the largest
+    # deviation in the door demonstrations (9.2°, 5.5°; docs/compensation.md). Beyond it the residual
+    # yields (target zero): pushing on against a load the base cannot move tips the body (validation falls)
+    posture_guard_rad: tuple[float, float] = (0.24, 0.145)
 
 
 @dataclass
@@ -75,6 +80,15 @@ def inputs_valid(cfg: ShaperConfig, wrench_body: np.ndarray, tilt_rad: np.ndarra
     )
 
 
+def posture_within_envelope(cfg: ShaperConfig, deviation_rp_rad) -> bool:
+    """|Δroll|, |Δpitch| within `posture_guard_rad` (False for anything non-finite)."""
+    try:
+        roll, pitch = (float(x) for x in np.asarray(deviation_rp_rad, dtype=np.float64).reshape(2))
+    except ValueError:
+        return False
+    return abs(roll) <= cfg.posture_guard_rad[0] and abs(pitch) <= cfg.posture_guard_rad[1]
+
+
 class Shaper:
     def __init__(self, cfg: ShaperConfig | None = None):
         self.cfg = cfg or ShaperConfig()
@@ -88,7 +102,13 @@ class Shaper:
         self.state = ShaperState()
 
     def step(
-        self, t_s: float, residual: np.ndarray, u_nom: np.ndarray, estimate_age_s: float, inputs_ok: bool = True
+        self,
+        t_s: float,
+        residual: np.ndarray,
+        u_nom: np.ndarray,
+        estimate_age_s: float,
+        inputs_ok: bool = True,
+        posture_ok: bool = True,
     ) -> ShaperOutput:
         cfg, st = self.cfg, self.state
         # Δt from the timestamps; a gap, a repeat or garbage falls back to the nominal tick
@@ -111,6 +131,8 @@ class Shaper:
             gated, reason = True, reason or "force estimate stale"
         elif not inputs_ok:
             gated, reason = True, reason or "IMU or load invalid"
+        elif not posture_ok:
+            gated, reason = True, reason or "posture outside the compensation's envelope"
         elif r_in.shape != (3,) or not all(map(math.isfinite, r_in.tolist())):
             gated, reason = True, reason or "residual invalid"
         if gated:
