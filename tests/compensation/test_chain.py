@@ -1,11 +1,14 @@
 """The compensation chain: streaming equals its batch twin, the generator learns the operator's
 support and is bounded, checkpoints round-trip, and the closed loop stays bounded under any load."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from fwbc.compensation.chain import CompensationChain, chain_inputs_batch
 from fwbc.compensation.generator import Generator, GeneratorConfig, PostureReference, train_generator
+from fwbc.compensation.shaper import ShaperConfig
 from fwbc.data.stream import read_stream
 from fwbc.estimation.replay import samples_from_stream
 from fwbc.runtime.record import record
@@ -71,3 +74,26 @@ def test_closed_loop_bounded_and_gt_mode_compensates(generator, tmp_path):
     assert np.mean(st["comp_residual"][on][-100:, 0]) > 0.01  # pushed back (−x): drives forward against it
     with pytest.raises(ValueError, match="compensation"):
         record("push", 1.0, 0, tmp_path, compensation="maybe", progress=False)
+
+
+def test_chain_yields_while_the_body_tips_beyond_the_posture_envelope(generator, tmp_path):
+    """The same push stream twice: as recorded the residual supports the push; with the IMU reporting a
+    pitch 1.2 x the guard from 1.5 s on (in the push, so the posture reference is frozen level) the chain
+    ramps the residual to zero and says why."""
+    st = read_stream(record("push", 3.0, 1, tmp_path, push_n=-50.0, progress=False).stream_path)
+    pitch = 1.2 * ShaperConfig().posture_guard_rad[1]
+    tipped = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
+    runs = {}
+    for name in ("level", "tipped"):
+        chain = CompensationChain(generator[0])
+        outs = []
+        for i, s in enumerate(samples_from_stream(st)):
+            if name == "tipped" and s.t_s >= 1.5:
+                s = dataclasses.replace(s, imu_quat_wxyz=tipped, imu_gyro=np.zeros(3))
+            outs.append(chain.step(s, st["base_cmd_nom"][i], tau_ext_override=st["gt_tau_ext"][i]))
+        runs[name] = outs
+    k = int(np.flatnonzero(st["phase"] == "contact-hold")[-1])  # the push's last tick (≈ 2.2 s)
+    assert runs["level"][k].residual[0] > 0.01 and not runs["level"][k].shaped.gated
+    last = runs["tipped"][k]
+    assert last.shaped.gated and last.shaped.reason == "posture outside the compensation's envelope"
+    assert np.all(last.residual == 0.0)
