@@ -3,6 +3,8 @@ WBC limits and inside its acceleration limit, the compensation residual never mo
 slew limit (so it decays and resumes without a jump), every tick is logged, and every fault and
 reaction is in the log."""
 
+import json
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -108,3 +110,18 @@ def test_any_fault_schedule_keeps_the_command_envelope(names, seed, policy, tmp_
         infer=policy,
     )
     check_envelope(res, read_stream(res["stream"]))
+
+
+def test_rollout_records_the_checkpoint_step_through_a_fault_wrapper(tmp_path):
+    """The rollout summary carries the policy's training step even when a fault wrapper stands in
+    front of the policy (the step itself comes from the checkpoint: tests/policy/test_train.py)."""
+    policy = LocalPolicy("tiny_estimated")
+    policy.checkpoint_step = {"step": 7, "steps_planned": 9}  # a shipped checkpoint has none
+    res = rollout(
+        "tiny_estimated", "door", 21, tmp_path, latency_ms=30, max_seconds=0.5, faults="policy_stall_200", infer=policy
+    )
+    assert res["policy_step"] == {"step": 7, "steps_planned": 9}
+    assert json.loads(next(tmp_path.glob("rollout_*.json")).read_text())["policy_step"] == {
+        "step": 7,
+        "steps_planned": 9,
+    }

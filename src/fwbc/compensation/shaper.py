@@ -81,10 +81,11 @@ def inputs_valid(cfg: ShaperConfig, wrench_body: np.ndarray, tilt_rad: np.ndarra
 
 
 def posture_within_envelope(cfg: ShaperConfig, deviation_rp_rad) -> bool:
-    """|Δroll|, |Δpitch| within `posture_guard_rad` (False for anything non-finite)."""
+    """|Δroll|, |Δpitch| within `posture_guard_rad` (False for a wrong size or anything non-finite: NaN
+    compares False). Plain floats, as in `inputs_valid`: it runs every 200 Hz tick."""
     try:
-        roll, pitch = (float(x) for x in np.asarray(deviation_rp_rad, dtype=np.float64).reshape(2))
-    except ValueError:
+        roll, pitch = (float(x) for x in deviation_rp_rad)
+    except (TypeError, ValueError):
         return False
     return abs(roll) <= cfg.posture_guard_rad[0] and abs(pitch) <= cfg.posture_guard_rad[1]
 
