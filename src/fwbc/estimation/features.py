@@ -124,15 +124,18 @@ def features_from_sample(s: ProprioSample, tau_meas_prev: np.ndarray, ddq: np.nd
     return hist.astype(np.float32), state.astype(np.float32)
 
 
-def free_motion_mask(st: dict[str, np.ndarray], dilate_ticks: int = 10) -> np.ndarray:
+def free_motion_mask(st: dict[str, np.ndarray], dilate_ticks: int = 10, dilate_after_ticks: int | None = None) -> np.ndarray:
     """Frames usable for fitting free-motion torque, from the recording's phase labels: phase 'free'
     and no held payload; every touch, transition, contact-hold and release frame is masked, and so are
-    `dilate_ticks` around them (the torque settles). The labels are the scripted operator's, and the
+    `dilate_ticks` before them and `dilate_after_ticks` (default: `dilate_ticks`) after them (the torque
+    settles). The labels are the scripted operator's, and the
     scripts time touches by the simulator's ground-truth contact (`sim.ground_truth().contact`): a sim
     privilege. A real robot's labels come from the operator's own timeline, later and with missed
     short touches; the 50 ms dilation covers some of that, not all (docs/estimation.md)."""
     bad = (np.asarray(st["payload_kg"]) > 0) | (np.asarray(st["phase"]) != "free")
-    if dilate_ticks > 0 and bad.any():
-        kernel = np.ones(2 * dilate_ticks + 1)
-        bad = np.convolve(bad.astype(float), kernel, mode="same") > 0
+    after = dilate_ticks if dilate_after_ticks is None else dilate_after_ticks
+    if (dilate_ticks > 0 or after > 0) and bad.any():
+        # masked[t] = any bad frame in [t − after, t + dilate_ticks]; full convolution, sliced
+        kernel = np.ones(dilate_ticks + after + 1)
+        bad = np.convolve(bad.astype(float), kernel, mode="full")[dilate_ticks : dilate_ticks + len(bad)] > 0
     return ~bad

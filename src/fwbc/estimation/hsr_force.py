@@ -64,6 +64,8 @@ class HSRForceConfig:
     gate_hi_factor: float = 1.6  # z_hi = factor · z_lo
     gate_scale_quantile: float = 0.68  # σ_j(v): this quantile line of |r_j| against ‖q̇‖
     hist_delay_ticks: int = 1  # the history expert reads τ_meas this many ticks late
+    # the experts' loss skips this many ticks after a labelled contact (and 10 before it, free_motion_mask)
+    train_mask_after_ticks: int = 10
     hist_dim: int = HIST_DIM
     state_dim: int = STATE_DIM
 
@@ -263,7 +265,12 @@ class HSRForce:
 
 
 # ---- training --------------------------------------------------------------------------------------
-def load_episodes(stream_paths: list[Path], delay_ticks: int = 1) -> list[dict[str, np.ndarray]]:
+def load_episodes(
+    stream_paths: list[Path], delay_ticks: int = 1, mask_after_ticks: int | None = None
+) -> list[dict[str, np.ndarray]]:
+    """Streams with their expert features; `mask` = the free-motion frames (`free_motion_mask`, as the
+    gate and the metrics use them), `loss_mask` = the frames the experts' loss reads (`mask_after_ticks`
+    after a contact instead of the default dilation)."""
     from fwbc.data.stream import read_stream
 
     eps = []
@@ -276,6 +283,7 @@ def load_episodes(stream_paths: list[Path], delay_ticks: int = 1) -> list[dict[s
                 "state": state,
                 "tau": st["arm_tau_meas"].astype(np.float32),
                 "mask": free_motion_mask(st),
+                "loss_mask": free_motion_mask(st, dilate_after_ticks=mask_after_ticks),
                 "stream": st,
             }
         )
@@ -288,18 +296,22 @@ def train_hsr_force(
     cfg = cfg or HSRForceConfig()
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    train = [e for e in load_episodes(train_streams, cfg.hist_delay_ticks) if len(e["tau"]) >= cfg.chunk_ticks]
+    train = [
+        e
+        for e in load_episodes(train_streams, cfg.hist_delay_ticks, cfg.train_mask_after_ticks)
+        if len(e["tau"]) >= cfg.chunk_ticks
+    ]
     if not train:
         raise ValueError(f"no training episode is at least {cfg.chunk_ticks} ticks long")
     net = HSRForceNet(cfg)
-    free = np.concatenate([e["mask"] for e in train])
+    free = np.concatenate([e["loss_mask"] for e in train])
     for name, key in (("hist", "hist"), ("state", "state"), ("tau", "tau")):
         x = np.concatenate([e[key] for e in train])[free]
         getattr(net, f"{name}_mean").copy_(torch.from_numpy(x.mean(0)))
         getattr(net, f"{name}_std").copy_(torch.from_numpy(x.std(0) + 1e-3))
     opt = torch.optim.Adam([p for p in net.parameters()], lr=cfg.lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.steps)
-    weights = np.array([e["mask"].sum() for e in train], float)
+    weights = np.array([e["loss_mask"].sum() for e in train], float)
     weights /= weights.sum()
     bar = tqdm(range(cfg.steps), desc=f"HSR-Force seed {cfg.seed}", disable=not progress, mininterval=2.0)
     for _ in bar:
@@ -314,7 +326,7 @@ def train_hsr_force(
             hb.append(e["hist"][sl])
             sb.append(e["state"][sl])
             tb.append(e["tau"][sl])
-            m = e["mask"][sl].copy()
+            m = e["loss_mask"][sl].copy()
             if not cold:
                 m[: cfg.burn_in_ticks] = False
             mb.append(m)
