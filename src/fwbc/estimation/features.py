@@ -124,7 +124,9 @@ def features_from_sample(s: ProprioSample, tau_meas_prev: np.ndarray, ddq: np.nd
     return hist.astype(np.float32), state.astype(np.float32)
 
 
-def free_motion_mask(st: dict[str, np.ndarray], dilate_ticks: int = 10, dilate_after_ticks: int | None = None) -> np.ndarray:
+def free_motion_mask(
+    st: dict[str, np.ndarray], dilate_ticks: int = 10, dilate_after_ticks: int | None = None
+) -> np.ndarray:
     """Frames usable for fitting free-motion torque, from the recording's phase labels: phase 'free'
     and no held payload; every touch, transition, contact-hold and release frame is masked, and so are
     `dilate_ticks` before them and `dilate_after_ticks` (default: `dilate_ticks`) after them (the torque
