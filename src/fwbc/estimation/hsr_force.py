@@ -65,8 +65,9 @@ class HSRForceConfig:
     gate_scale_quantile: float = 0.68  # σ_j(v): this quantile line of |r_j| against ‖q̇‖
     hist_delay_ticks: int = 1  # the history expert reads τ_meas this many ticks late
     # the experts' loss skips this many ticks after a labelled contact (and 10 before it, free_motion_mask):
-    # 0 = it learns the step-like retract right after a release (docs/estimation.md, session 20)
-    train_mask_after_ticks: int = 0
+    # few enough that it learns the step-like retract right after a release, enough to cover 1–2 ticks of
+    # sensing latency (0 learned contact away under `hard`; docs/estimation.md, "Round 2")
+    train_mask_after_ticks: int = 3
     hist_dim: int = HIST_DIM
     state_dim: int = STATE_DIM
 
