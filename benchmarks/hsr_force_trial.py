@@ -42,10 +42,7 @@ def main() -> None:
     out = Path(a.out)
     ck = out / "hsr_force" / f"seed{a.seed}"
     if not (ck / "config.json").exists():
-        train = pipeline.training_split(a.data, a.heldout, a.extra)
-        free_paths = [p for k in ("excite", "touch", "door") for p, _ in train[k]]
-        gate_paths = pipeline.gate_paths(train)
-        fit_paths = [p for p in free_paths if p not in gate_paths] or free_paths
+        fit_paths, gate_paths = pipeline.hsr_force_paths(pipeline.training_split(a.data, a.heldout, a.extra))
         cfg = HSRForceConfig(
             seed=a.seed,
             hidden=a.hidden,

@@ -72,6 +72,14 @@ def gate_paths(train: dict) -> list[Path]:
     return out or [p for k in ("excite", "touch", "door") for p, _ in train[k]][-1:]
 
 
+def hsr_force_paths(train: dict) -> tuple[list[Path], list[Path]]:
+    """(fit, gate) recordings of HSR-Force for a training split: the experts fit on the free-motion
+    recordings minus the held-back `gate_paths`, which set the gate."""
+    free_paths = [p for k in ("excite", "touch", "door") for p, _ in train[k]]
+    gate = gate_paths(train)
+    return [p for p in free_paths if p not in gate] or free_paths, gate
+
+
 def train_all(
     data_dir,
     out_dir,
@@ -87,8 +95,7 @@ def train_all(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     free_paths = [p for k in ("excite", "touch", "door") for p, _ in train[k]]
-    val_paths = gate_paths(train)
-    fit_paths = [p for p in free_paths if p not in val_paths] or free_paths
+    fit_paths, val_paths = hsr_force_paths(train)
     free_streams = [read_stream(p) for p in free_paths]
     calib_streams = [read_stream(p) for p, _ in train["calib"]]
     excite_streams = [read_stream(p) for p, _ in train["excite"]] or free_streams  # each file read once
