@@ -28,7 +28,11 @@ from fwbc.cli import main as fwbc  # noqa: E402
 TRAIN_SEEDS = {"excite": 11, "touch": 12, "calib": 13, "door": 14}  # as every earlier table
 EXTRA_EXCITE_SEED = 17
 TEST_SEEDS = {"excite": 51, "touch": 52, "calib": 53, "door": 54}  # fresh: never recorded before this protocol
-# used test splits, per profile: default 51–54 (session 16), 81–84 (session 20); hard 51–54
+# used test splits, per profile: default 51–54 (session 16), 81–84 (session 20); hard 51–54, 81–84 (session 21)
+# HSR-Force's training mask after a labelled contact, per profile, each chosen on its own validation split
+# among 0 / 3 / 10 ticks (docs/estimation.md, "Round 2"): it has to cover the profile's sensing latency
+# (default: none; hard: 1–2 ticks), or contact frames enter the free-motion loss.
+MASK_AFTER_TICKS = {"default": 0, "hard": 3}
 
 
 def collect(task: str, n: int, seed: int, out: Path, profile: str) -> None:
@@ -52,6 +56,7 @@ def main() -> None:
     ap.add_argument("--test", action="store_true", help="also the one table on the test folders")
     ap.add_argument("--test-seeds", default=None, help="excite,touch,calib,door seeds of the test split (51–54)")
     ap.add_argument("--test-name", default="test", help="folder name of the test recordings and table")
+    ap.add_argument("--mask-after-ticks", type=int, default=None, help="HSR-Force (default: MASK_AFTER_TICKS[profile])")
     a = ap.parse_args()
     root, out = Path(a.root), Path(a.out)
     test_seeds = dict(TEST_SEEDS)
@@ -68,6 +73,7 @@ def main() -> None:
     for kind, seed in test_seeds.items():
         collect(kind, a.test_episodes, seed, test_rec / kind, a.profile)
     ck = root / "ck"
+    mask = a.mask_after_ticks if a.mask_after_ticks is not None else MASK_AFTER_TICKS.get(a.profile)
     if not (ck / "split.json").exists():
         train = ["estimator", "train", "--data", str(root / "est"), "--extra-train", str(root / "est_more")]
         fwbc(
@@ -81,6 +87,7 @@ def main() -> None:
                 str(a.steps_scale),
                 "--heldout",
                 str(a.validation),
+                *(["--mask-after-ticks", str(mask)] if mask is not None else []),
             ]
         )
     common = [

@@ -289,6 +289,7 @@ def _estimator_train(args: argparse.Namespace) -> int:
         heldout=args.heldout,
         steps_scale=args.steps_scale,
         extra_train=args.extra_train,
+        mask_after_ticks=args.mask_after_ticks,
     )
     print(f"checkpoints in {out}")
     return 0
@@ -591,6 +592,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--heldout", type=int, default=25, help="episodes per kind held out for evaluation")
     t.add_argument("--steps-scale", type=float, default=1.0, help="scale every method's training steps")
     t.add_argument("--extra-train", nargs="*", default=None, help="more `fwbc collect` folders, training split only")
+    t.add_argument(
+        "--mask-after-ticks",
+        type=int,
+        default=None,
+        help="HSR-Force: free ticks after a labelled contact the experts' loss skips "
+        "(default 3: covers up to 2 ticks of sensing latency; docs/estimation.md)",
+    )
     t.set_defaults(func=_estimator_train)
     e = est.add_parser("eval", help="the paper's estimator table on the validation or the test episodes")
     e.add_argument("--data", required=True, help="the training folder: its held-out episodes are the validation split")

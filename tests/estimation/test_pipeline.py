@@ -45,8 +45,11 @@ def test_extra_training_folders_join_the_training_split_only(est_data, tmp_path)
 
 
 def test_train_all_and_evaluate_produce_the_table(est_data, tmp_path):
-    ck = train_all(est_data, tmp_path / "ck", seeds=(0, 1), steps_scale=0.02, progress=False)
+    ck = train_all(est_data, tmp_path / "ck", seeds=(0, 1), steps_scale=0.02, progress=False, mask_after_ticks=0)
     assert sorted(p.name for p in (ck / "hsr_force").iterdir()) == ["seed0", "seed1"]
+    # the per-profile training mask reaches every HSR-Force seed's config (benchmarks/estimator_profiles.py)
+    for s in ("seed0", "seed1"):
+        assert json.loads((ck / "hsr_force" / s / "config.json").read_text())["train_mask_after_ticks"] == 0
     res = evaluate(est_data, ck, progress=False, bootstrap=30)
     rows = res["table"]
     assert res["split"] == "validation"

@@ -88,9 +88,11 @@ def train_all(
     steps_scale: float = 1.0,
     extra_train: list[str | Path] | None = None,
     progress: bool = True,
+    mask_after_ticks: int | None = None,
 ) -> Path:
     """Every estimator on the training split of `data_dir`; `extra_train` folders join the training
-    split whole (the held-out episodes, and so the table, stay those of `data_dir`)."""
+    split whole (the held-out episodes, and so the table, stay those of `data_dir`). `mask_after_ticks`:
+    HSR-Force's training mask after a labelled contact (default `HSRForceConfig.train_mask_after_ticks`)."""
     train = training_split(data_dir, heldout, extra_train)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -102,7 +104,9 @@ def train_all(
     gmo = GMOSI(identify(excite_streams, [free_motion_mask(s) for s in excite_streams]))
     gmo.save(out / "gmo_si")
     for seed in seeds:
-        hcfg = HSRForceConfig(seed=seed, steps=max(10, int(HSRForceConfig.steps * steps_scale)))
+        mask = HSRForceConfig.train_mask_after_ticks if mask_after_ticks is None else mask_after_ticks
+        hsteps = max(10, int(HSRForceConfig.steps * steps_scale))
+        hcfg = HSRForceConfig(seed=seed, steps=hsteps, train_mask_after_ticks=mask)
         train_hsr_force(fit_paths, val_paths, hcfg, progress=progress).save(out / "hsr_force" / f"seed{seed}")
         ncfg = NextConfig(seed=seed, steps=max(10, int(NextConfig.steps * steps_scale)))
         train_next(free_streams, ncfg, progress=progress).save(out / "next" / f"seed{seed}")
