@@ -49,6 +49,21 @@ def test_stages_turn_on_and_off_and_latch_in_order(name):
             assert stages[first - 1] == k  # ... and only after the previous one
 
 
+def test_a_grasp_needs_the_object_between_the_pads(monkeypatch):
+    from fwbc.sim.tasks import base
+
+    task, _ = make_task("door", 0, 0)
+    sim = SimRobot(world_xml=task.world_xml(), equality_xml=task.equality_xml())
+    sim.reset(seed=0, base_xy_yaw=task.base_start())
+    task.setup(sim)
+    assert not base.grasped(sim, task.handle_geoms)  # the hand is nowhere near the handle
+    monkeypatch.setattr(base, "touching", lambda sim, a, b: True)  # both pads on the bar
+    sim.data.qpos[sim.grip_qadr] = 0.010  # the bar holds the fingers apart
+    assert base.grasped(sim, task.handle_geoms)
+    sim.data.qpos[sim.grip_qadr] = 0.0  # closed on air: the closed pads' outer faces on the bar
+    assert not base.grasped(sim, task.handle_geoms)
+
+
 def test_door_latch_and_closer():
     task, _ = make_task("door", 0, 0)
     sim = SimRobot(world_xml=task.world_xml(), equality_xml=task.equality_xml())
