@@ -21,6 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from fwbc.eval.report import add_json_arg, write_figures
+from fwbc.robot.description import EE_SITE
 from fwbc.runtime.episode import rollout
 from fwbc.sim.tasks.base import grasped
 from fwbc.teleop.door import DoorOperator
@@ -48,7 +49,7 @@ class TaskProbe:
         normal = np.array([np.cos(door), np.sin(door), 0.0])
         grasp_w = task.handle_point_world(DoorOperator.grasp_along_bar_m, lever, door)
         grasp_w = grasp_w + DoorOperator.grasp_offset_m * normal
-        hand_w = sim.data.site_xpos[sim.model.site("ee").id]
+        hand_w = sim.data.site_xpos[sim.model.site(EE_SITE).id]
         self.rows.append(
             {
                 "t_s": d.t_s,

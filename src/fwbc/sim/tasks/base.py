@@ -217,14 +217,15 @@ def finger_pad_geoms(m: mujoco.MjModel) -> tuple[int, int]:
 
 
 # one finger's stroke below which nothing is between the pads: the door's bar (2 cm) holds each finger
-# near 10 mm open, the eraser and the bottle near 25–30 mm; fully closed fingers read 0
+# near 10 mm open (measured), the eraser (5–6 cm) and the bottle (6 cm) near 25–30 mm (from their
+# widths); fully closed fingers read 0
 OBJECT_IN_PADS_MIN_M = 0.003
 
 
 def grasped(sim: SimRobot, object_geoms: np.ndarray) -> bool:
     """Both finger pads touch the object, and it holds them apart. Without the second condition a
-    gripper that closed on air next to the object counts as a grasp once the closed pads' outer faces
-    brush it (read on learned door rollouts: `benchmarks/door_grasp_probe.py`, docs/policy.md)."""
+    gripper that closed on air next to the object counts as a grasp once the closed pads both
+    touch it (read on learned door rollouts: `benchmarks/door_grasp_probe.py`, docs/policy.md)."""
     if float(sim.data.qpos[sim.grip_qadr]) < OBJECT_IN_PADS_MIN_M:
         return False
     left, right = finger_pad_geoms(sim.model)
