@@ -245,6 +245,24 @@ def test_max_seconds_caps_every_episode_and_is_a_setting(tmp_path):
         collect(tmp_path / "bad", task="touch", episodes=1, cameras=False, progress=False, max_seconds=0)
 
 
+def test_dart_early_close_closes_the_executed_gripper_and_keeps_the_open_label(tmp_path):
+    from fwbc.data.collect import load_frames
+    from fwbc.runtime.actors import GRIPPER_TARGET, NoiseInjection
+
+    noise = NoiseInjection.parse("close=1,duty=1")  # every free block closes the executed gripper
+    assert noise.active and NoiseInjection.parse(noise.spec()) == noise
+    r = run_episode("door", 0, 11, tmp_path / "close", noise=noise, cameras=False, max_seconds=3.0)
+    fr, st = load_frames(tmp_path / "close" / r.frames), read_stream(tmp_path / "close" / r.stream)
+    end = np.minimum(fr["tick"][1:] - 1, len(st["t_s"]) - 1)
+    free = np.asarray(st["phase"])[end] == "free"
+    label_open = fr["action"][:-1, GRIPPER_TARGET] > 0.03
+    finger = np.asarray(st["gripper_q"])[end]
+    sel = free & label_open
+    assert sel.sum() > 20
+    # after the gate's first frames the fingers are closed while the recorded label says open
+    assert np.mean(finger[sel][10:] < 0.002) > 0.9
+
+
 def test_dart_demonstration_executes_noise_and_records_the_clean_action(tmp_path):
     from fwbc.data.collect import load_frames
     from fwbc.runtime.actors import NoiseInjection
@@ -271,6 +289,9 @@ def test_dart_demonstration_executes_noise_and_records_the_clean_action(tmp_path
     assert step(label) < 0.7 * step(executed)
     with pytest.raises(ValueError, match="inject-noise"):
         NoiseInjection.parse("arm=0.04,speed=1")
+    with pytest.raises(ValueError, match="close"):
+        NoiseInjection.parse("arm=0.04,close=1.5")
+    assert "close" not in noise.spec() and NoiseInjection.parse(noise.spec()) == noise
     with pytest.raises(ValueError, match="duty"):
         NoiseInjection.parse("arm=0.04,duty=2")
     with pytest.raises(ValueError, match="finite"):

@@ -20,6 +20,7 @@ import numpy as np
 
 from fwbc.control.action import executed_action
 from fwbc.control.wbc import WBC, WBCCommand
+from fwbc.data.collect import ACTION_NAMES
 from fwbc.robot.interface import CONTROL_DT_S, POLICY_HZ, ProprioSample
 from fwbc.runtime.observation import N_ACTION, PolicyObservation, policy_batch
 from fwbc.runtime.spec import PolicySpec, check_compatible
@@ -115,6 +116,9 @@ class OperatorActor(_FrameActor):
         return self._command(t_s, action, self.phase, self.force, "operator")
 
 
+GRIPPER_TARGET = ACTION_NAMES.index("gripper_target")  # one finger's stroke target (m), 0 = closed
+
+
 @dataclass(frozen=True)
 class NoiseInjection:
     """DART (Laskey et al. 2017): the operator demonstrates while its *executed* command carries
@@ -124,7 +128,12 @@ class NoiseInjection:
     Per dimension an Ornstein–Uhlenbeck process (s.d. `arm_rad` on each joint target, `base_mps` on
     vx and vy, `yaw_rps` on ωz, correlation time `tau_s`), gated in blocks of `block_s` that are on
     with probability `duty` (the clean blocks let the operator's convergence checks pass), and only in
-    the operator's free-motion phase (never during contact, where the task's force is the point)."""
+    the operator's free-motion phase (never during contact, where the task's force is the point).
+    `close_p`: the probability that a block that is on also closes the executed gripper (one finger's
+    target 0) for its length — an early close, so that the data hold a gripper closed on air and the
+    operator's open label from there (the learned door policies close next to the bar and never reopen:
+    docs/policy.md); 0 by default, and then no random number is drawn for it (earlier DART folders
+    stay reproducible)."""
 
     arm_rad: float = 0.0
     base_mps: float = 0.0
@@ -132,6 +141,7 @@ class NoiseInjection:
     tau_s: float = 0.5
     block_s: float = 1.0
     duty: float = 0.5
+    close_p: float = 0.0
 
     FIELDS = {  # spec name → field
         "arm": "arm_rad",
@@ -140,6 +150,7 @@ class NoiseInjection:
         "tau": "tau_s",
         "block": "block_s",
         "duty": "duty",
+        "close": "close_p",
     }
 
     @classmethod
@@ -156,16 +167,18 @@ class NoiseInjection:
             raise ValueError(f"--inject-noise: values must be finite, got {spec!r}")
         if min(out.arm_rad, out.base_mps, out.yaw_rps) < 0 or not (out.tau_s > 0 and out.block_s > 0):
             raise ValueError(f"--inject-noise: s.d.s must be ≥ 0 and tau, block > 0, got {spec!r}")
-        if not 0 <= out.duty <= 1:
-            raise ValueError(f"--inject-noise: duty must be in [0, 1], got {out.duty}")
+        if not (0 <= out.duty <= 1 and 0 <= out.close_p <= 1):
+            raise ValueError(f"--inject-noise: duty and close must be in [0, 1], got {out.duty}, {out.close_p}")
         return out
 
     @property
     def active(self) -> bool:
-        return self.duty > 0 and max(self.arm_rad, self.base_mps, self.yaw_rps) > 0
+        return self.duty > 0 and max(self.arm_rad, self.base_mps, self.yaw_rps, self.close_p) > 0
 
     def spec(self) -> str:
-        return ",".join(f"{k}={getattr(self, v):g}" for k, v in self.FIELDS.items())
+        """The settings as `parse` reads them; `close` only when set (earlier folders' specs unchanged)."""
+        items = [(k, v) for k, v in self.FIELDS.items() if k != "close" or self.close_p > 0]
+        return ",".join(f"{k}={getattr(self, v):g}" for k, v in items)
 
 
 class NoisyOperatorActor(OperatorActor):
@@ -179,13 +192,15 @@ class NoisyOperatorActor(OperatorActor):
         self.sd[0:6], self.sd[7:9], self.sd[9] = noise.arm_rad, noise.base_mps, noise.yaw_rps
         self.decay = math.exp(-1.0 / (POLICY_HZ * noise.tau_s))
         self.ou = np.zeros(N_ACTION)
-        self.gate, self.block_end_s, self.block_on = 0.0, -1.0, False
+        self.gate, self.block_end_s, self.block_on, self.block_closes = 0.0, -1.0, False, False
 
     def _noise(self, t_s: float, free: bool) -> np.ndarray:
         """This frame's offset: the OU state times a gate that ramps over 3 frames (no step in the target)."""
         if t_s >= self.block_end_s:
             self.block_end_s = t_s + self.noise.block_s
             self.block_on = bool(self.rng.random() < self.noise.duty)
+            if self.noise.close_p > 0:  # drawn only when asked for: close_p = 0 keeps the old sequence
+                self.block_closes = self.block_on and bool(self.rng.random() < self.noise.close_p)
         self.ou = self.decay * self.ou + math.sqrt(1 - self.decay**2) * self.rng.standard_normal(N_ACTION)
         target = 1.0 if (free and self.block_on) else 0.0
         self.gate += float(np.clip(target - self.gate, -1 / 3, 1 / 3))
@@ -200,7 +215,10 @@ class NoisyOperatorActor(OperatorActor):
         out = self.op.act(s.t_s, s, self.sim)
         clean = np.asarray(out.action, np.float32)
         self.phase, self.force = out.phase, np.asarray(out.force_intent_b, float)
-        executed = clean.astype(np.float64) + self._noise(t_s, out.phase == "free")
+        free = out.phase == "free"
+        executed = clean.astype(np.float64) + self._noise(t_s, free)
+        if free and self.block_closes:
+            executed[GRIPPER_TARGET] = 0.0  # an early close; the label keeps the operator's own gripper
         run = self._command(t_s, executed, self.phase, self.force, "operator+noise")
         run.action = clean  # recorded: the clean label
         return run
