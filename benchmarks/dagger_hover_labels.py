@@ -47,7 +47,7 @@ def hover_labels(folder: Path, episodes: int) -> dict:
     for r in rows:
         task, op_cls, _sim, wbc, _s = start_task("door", r["seed"], r["episode"])
         op = op_cls(task, wbc)
-        grasp_w = task.handle_point_world(op.grasp_along_bar_m, 0.0, 0.0) + op.grasp_offset_m * np.array([1.0, 0, 0])
+        grasp_w = op.grasp_point_world(task, 0.0, 0.0)
         f = load_frames(folder / r["frames"])
         label, state = f["action"].astype(float), f["state"].astype(float)
         t = pq.read_table(folder / r["stream"], columns=["gt_base_pos", "gt_base_quat_wxyz"]).to_pydict()

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from fwbc.eval.operator_bench import parse_seeds
 from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.robot.description import EE_SITE
 from fwbc.runtime.episode import rollout
@@ -46,9 +47,7 @@ class TaskProbe:
             return
         task, sim = self.task, self.task.sim
         lever, door = task.lever_angle(), task.door_angle()
-        normal = np.array([np.cos(door), np.sin(door), 0.0])
-        grasp_w = task.handle_point_world(DoorOperator.grasp_along_bar_m, lever, door)
-        grasp_w = grasp_w + DoorOperator.grasp_offset_m * normal
+        grasp_w = DoorOperator.grasp_point_world(task, lever, door)
         hand_w = sim.data.site_xpos[sim.model.site(EE_SITE).id]
         self.rows.append(
             {
@@ -99,13 +98,6 @@ def outcome(stage: int, cl: list[dict]) -> str:
     if not near:
         return "no close at the handle"
     return "grasp lost" if any(c["bar_in_pads"] for c in near) else "closed on air"
-
-
-def parse_seeds(text: str) -> list[int]:
-    if "-" in text:
-        a, b = (int(v) for v in text.split("-"))
-        return list(range(a, b + 1))
-    return [int(v) for v in text.split(",")]
 
 
 def main() -> None:

@@ -82,12 +82,16 @@ class DoorOperator(Operator):
         self._direct = True
         self._last_q = self._last_ee = None
 
+    @classmethod
+    def grasp_point_world(cls, task: Door, lever: float, door: float, back_m: float = 0.0) -> np.ndarray:
+        """Where E holds the handle at the given lever and door angles (world, m), `back_m` behind it."""
+        normal = rot_z(door) @ np.array([1.0, 0, 0])
+        return task.handle_point_world(cls.grasp_along_bar_m, lever, door) + (cls.grasp_offset_m - back_m) * normal
+
     def _ee(self, sim, door: float, lever: float, back_m: float = 0.0):
         """E pose target in B for holding the handle at the given door and lever angles."""
-        task: Door = self.task
-        p = task.handle_point_world(self.grasp_along_bar_m, lever, door)
+        p = self.grasp_point_world(self.task, lever, door, back_m)
         normal = rot_z(door) @ np.array([1.0, 0, 0])
-        p = p + (self.grasp_offset_m - back_m) * normal
         r_w = rot_z(door) @ rot_x(np.pi / 2 - lever)
         pos, rot = base_pose(sim)
         return rot.T @ (p - pos), mat_to_quat_wxyz(rot.T @ r_w), rot.T @ normal
