@@ -263,26 +263,6 @@ def test_dart_early_close_closes_the_executed_gripper_and_keeps_the_open_label(t
     assert np.mean(finger[sel][10:] < 0.002) > 0.9
 
 
-def test_dart_early_close_until_air_labels_the_close_until_the_fingers_read_air(tmp_path):
-    from fwbc.data.collect import load_frames
-    from fwbc.runtime.actors import GRIPPER_TARGET, NoiseInjection
-    from fwbc.sim.tasks.base import OBJECT_IN_PADS_MIN_M
-
-    noise = NoiseInjection.parse("close=1,duty=1,until_air=1")
-    assert "until_air=1" in noise.spec() and NoiseInjection.parse(noise.spec()) == noise
-    r = run_episode("door", 0, 11, tmp_path / "air", noise=noise, cameras=False, max_seconds=3.0)
-    fr, st = load_frames(tmp_path / "air" / r.frames), read_stream(tmp_path / "air" / r.stream)
-    start = np.minimum(fr["tick"], len(st["t_s"]) - 1)  # the tick each frame's label was decided on
-    free = np.asarray(st["phase"])[start] == "free"
-    finger = np.asarray(st["gripper_q"])[start]
-    label_closed = fr["action"][:, GRIPPER_TARGET] < 1e-6
-    # while the fingers are still open the label closes with them; once they read air it is open again
-    assert label_closed[free & (finger >= OBJECT_IN_PADS_MIN_M)].all() and (free & label_closed).sum() >= 1
-    assert not label_closed[free & (finger < OBJECT_IN_PADS_MIN_M)].any() and (free & ~label_closed).sum() > 20
-    with pytest.raises(ValueError, match="until_air"):
-        NoiseInjection.parse("close=0.3,until_air=0.5")
-
-
 def test_dart_demonstration_executes_noise_and_records_the_clean_action(tmp_path):
     from fwbc.data.collect import load_frames
     from fwbc.runtime.actors import NoiseInjection

@@ -24,7 +24,6 @@ from fwbc.data.collect import ACTION_NAMES
 from fwbc.robot.interface import CONTROL_DT_S, POLICY_HZ, ProprioSample
 from fwbc.runtime.observation import N_ACTION, PolicyObservation, policy_batch
 from fwbc.runtime.spec import PolicySpec, check_compatible
-from fwbc.sim.tasks.base import OBJECT_IN_PADS_MIN_M
 
 BASE_DIMS = slice(7, 10)  # the nominal base command (vx, vy, ωz) in the 16-D action
 ARM_DIMS = slice(0, 6)  # the arm joint targets (rad) in the 16-D action
@@ -134,11 +133,7 @@ class NoiseInjection:
     target 0) for its length — an early close, so that the data hold a gripper closed on air and the
     operator's open label from there (the learned door policies close next to the bar and never reopen:
     docs/policy.md); 0 by default, and then no random number is drawn for it (earlier DART folders
-    stay reproducible).
-    `until_air` (0 or 1): in such a block the label closes with the executed gripper until the encoder
-    reads air (a stroke below `OBJECT_IN_PADS_MIN_M`), and only then is the operator's open gripper —
-    with the label open from the first frame, the policies learned to reopen any fresh close, a grasp
-    of the bar included (docs/policy.md, session 22)."""
+    stay reproducible)."""
 
     arm_rad: float = 0.0
     base_mps: float = 0.0
@@ -147,7 +142,6 @@ class NoiseInjection:
     block_s: float = 1.0
     duty: float = 0.5
     close_p: float = 0.0
-    until_air: float = 0.0
 
     FIELDS = {  # spec name → field
         "arm": "arm_rad",
@@ -157,7 +151,6 @@ class NoiseInjection:
         "block": "block_s",
         "duty": "duty",
         "close": "close_p",
-        "until_air": "until_air",
     }
 
     @classmethod
@@ -176,8 +169,6 @@ class NoiseInjection:
             raise ValueError(f"--inject-noise: s.d.s must be ≥ 0 and tau, block > 0, got {spec!r}")
         if not (0 <= out.duty <= 1 and 0 <= out.close_p <= 1):
             raise ValueError(f"--inject-noise: duty and close must be in [0, 1], got {out.duty}, {out.close_p}")
-        if out.until_air not in (0.0, 1.0):
-            raise ValueError(f"--inject-noise: until_air must be 0 or 1, got {out.until_air:g}")
         return out
 
     @property
@@ -185,9 +176,8 @@ class NoiseInjection:
         return self.duty > 0 and max(self.arm_rad, self.base_mps, self.yaw_rps, self.close_p) > 0
 
     def spec(self) -> str:
-        """The settings as `parse` reads them; `close` and `until_air` only when set (earlier folders'
-        specs unchanged)."""
-        items = [(k, v) for k, v in self.FIELDS.items() if k not in ("close", "until_air") or getattr(self, v) > 0]
+        """The settings as `parse` reads them; `close` only when set (earlier folders' specs unchanged)."""
+        items = [(k, v) for k, v in self.FIELDS.items() if k != "close" or self.close_p > 0]
         return ",".join(f"{k}={getattr(self, v):g}" for k, v in items)
 
 
@@ -203,7 +193,6 @@ class NoisyOperatorActor(OperatorActor):
         self.decay = math.exp(-1.0 / (POLICY_HZ * noise.tau_s))
         self.ou = np.zeros(N_ACTION)
         self.gate, self.block_end_s, self.block_on, self.block_closes = 0.0, -1.0, False, False
-        self.air_seen = False  # this close block's fingers have read air (`until_air`)
 
     def _noise(self, t_s: float, free: bool) -> np.ndarray:
         """This frame's offset: the OU state times a gate that ramps over 3 frames (no step in the target)."""
@@ -212,7 +201,6 @@ class NoisyOperatorActor(OperatorActor):
             self.block_on = bool(self.rng.random() < self.noise.duty)
             if self.noise.close_p > 0:  # drawn only when asked for: close_p = 0 keeps the old sequence
                 self.block_closes = self.block_on and bool(self.rng.random() < self.noise.close_p)
-                self.air_seen = False
         self.ou = self.decay * self.ou + math.sqrt(1 - self.decay**2) * self.rng.standard_normal(N_ACTION)
         target = 1.0 if (free and self.block_on) else 0.0
         self.gate += float(np.clip(target - self.gate, -1 / 3, 1 / 3))
@@ -231,10 +219,6 @@ class NoisyOperatorActor(OperatorActor):
         executed = clean.astype(np.float64) + self._noise(t_s, free)
         if free and self.block_closes:
             executed[GRIPPER_TARGET] = 0.0  # an early close; the label keeps the operator's own gripper
-            if self.noise.until_air:  # … once the fingers have read air; until then it closes too
-                self.air_seen |= float(np.asarray(s.gripper_q).ravel()[0]) < OBJECT_IN_PADS_MIN_M
-                if not self.air_seen:
-                    clean[GRIPPER_TARGET] = 0.0
         run = self._command(t_s, executed, self.phase, self.force, "operator+noise")
         run.action = clean  # recorded: the clean label
         return run
