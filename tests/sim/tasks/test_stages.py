@@ -60,7 +60,7 @@ def test_a_grasp_needs_the_object_between_the_pads(monkeypatch):
     monkeypatch.setattr(base, "touching", lambda sim, a, b: True)  # both pads on the bar
     sim.data.qpos[sim.grip_qadr] = 0.010  # the bar holds the fingers apart
     assert base.grasped(sim, task.handle_geoms)
-    sim.data.qpos[sim.grip_qadr] = 0.0  # closed on air: the closed pads' outer faces on the bar
+    sim.data.qpos[sim.grip_qadr] = 0.0  # closed on air: both closed pads on the bar
     assert not base.grasped(sim, task.handle_geoms)
 
 
