@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from fwbc.control.wbc import WBC
-from fwbc.runtime.actors import ChunkExecutor, PolicyActor, action_to_command
+from fwbc.runtime.actors import GRIPPER_DIM, CheckpointEnsemble, ChunkExecutor, PolicyActor, action_to_command
 from fwbc.runtime.observation import N_ACTION, PolicyObservation
-from fwbc.runtime.spec import PolicySpec
+from fwbc.runtime.spec import PolicySpec, PolicySpecError
 
 DT = 1 / 200
 
@@ -160,3 +160,50 @@ def test_action_to_command_clips_to_joint_and_stroke_limits():
     assert np.allclose(cmd.arm_q_target, hi) and cmd.gripper_q_target == 0.04
     cmd = action_to_command(np.full(N_ACTION, -1e3), wbc, 0.04)
     assert np.allclose(cmd.arm_q_target, lo) and cmd.gripper_q_target == 0.0
+
+
+class _Member:
+    def __init__(self, chunk, spec):
+        self.chunk, self.spec, self.resets = chunk, spec, 0
+
+    def __call__(self, obs):
+        return self.chunk
+
+    def reset(self):
+        self.resets += 1
+
+
+def test_checkpoint_ensemble_averages_arm_and_base_and_votes_the_gripper():
+    spec = PolicySpec("pi05_force", None, (), 22, N_ACTION, 15, 15, 15, "estimated")
+    chunks = [np.full((15, N_ACTION), v) for v in (0.0, 1.0, 5.0)]
+    for c, g in zip(chunks, (0.04, 0.0, 0.0), strict=True):
+        c[:, GRIPPER_DIM] = g  # two members close, one is open: the majority closes
+    ens = CheckpointEnsemble([_Member(c, spec) for c in chunks])
+    out = ens(PolicyObservation(0.0, 0, np.zeros(16, np.float32), ""))
+    assert out.shape == (15, N_ACTION)
+    assert np.allclose(np.delete(out, GRIPPER_DIM, axis=1), 2.0)  # mean of 0, 1, 5
+    assert np.all(out[:, GRIPPER_DIM] == 0.0)
+    ens.reset()
+    assert all(m.resets == 1 for m in ens.members)
+    other = PolicySpec("pi05_force", None, (), 22, N_ACTION, 15, 15, 15, "none")
+    with pytest.raises(PolicySpecError, match="disagree"):
+        CheckpointEnsemble([_Member(chunks[0], spec), _Member(chunks[1], other)])
+    with pytest.raises(ValueError, match="at least two"):
+        CheckpointEnsemble([_Member(chunks[0], spec)])
+
+
+def test_ensemble_of_one_checkpoint_twice_drives_as_that_checkpoint(tmp_path):
+    from fwbc.runtime.episode import make_policy, rollout
+
+    two = make_policy("tiny_estimated&tiny_estimated")
+    assert isinstance(two, CheckpointEnsemble) and two.spec == make_policy("tiny_estimated").spec
+    kw = dict(latency_ms=50, max_seconds=1.0)
+    one_r = rollout("tiny_estimated", "door", 3, tmp_path / "one", **kw)
+    two_r = rollout("tiny_estimated&tiny_estimated", "door", 3, tmp_path / "two", **kw)
+    a, b = (np.load(r["frames"])["chunk_actions"] for r in (one_r, two_r))
+    assert a.shape == b.shape and len(a) >= 2
+    np.testing.assert_allclose(a, b, atol=1e-5)  # each member draws the single policy's noise
+    with pytest.raises(PolicySpecError, match="disagree"):  # a different force source
+        make_policy("tiny_estimated&tiny_none")
+    with pytest.raises(ValueError, match="--rtc"):
+        make_policy("tiny_estimated&tiny_estimated", rtc=True)

@@ -23,10 +23,11 @@ from fwbc.control.wbc import WBC, WBCCommand
 from fwbc.data.collect import ACTION_NAMES
 from fwbc.robot.interface import CONTROL_DT_S, POLICY_HZ, ProprioSample
 from fwbc.runtime.observation import N_ACTION, PolicyObservation, policy_batch
-from fwbc.runtime.spec import PolicySpec, check_compatible
+from fwbc.runtime.spec import PolicySpec, PolicySpecError, check_compatible
 
 BASE_DIMS = slice(7, 10)  # the nominal base command (vx, vy, ωz) in the 16-D action
 ARM_DIMS = slice(0, 6)  # the arm joint targets (rad) in the 16-D action
+GRIPPER_DIM = 6  # the gripper stroke target (m) in the 16-D action
 
 
 @dataclass
@@ -623,3 +624,35 @@ class LocalPolicy:
             raw = self.policy.predict_action_chunk(batch, noise=noise, **kwargs)[..., : self.spec.action_dim]
         self._raw, self._raw_t_obs = raw, obs.t_s
         return self.post(raw)[0].float().cpu().numpy()
+
+
+ENSEMBLE_SEP = "&"  # `RUN_A&RUN_B`: one policy that averages the chunks of several checkpoints
+
+
+class CheckpointEnsemble:
+    """Several checkpoints of one recipe (e.g. training seeds) as one policy: every query asks each
+    member for its chunk and executes the per-step mean of the arm and base targets, and the median
+    of the gripper target (with 3 or more members a majority, so one member's early close is not
+    executed half-way). The members must agree on everything the loop reads (`PolicySpec`); each
+    keeps its own normaliser and noise seed. Query cost is the members' sum (run one after another)."""
+
+    rtc = False
+
+    def __init__(self, members: list):
+        if len(members) < 2:
+            raise ValueError("an ensemble needs at least two checkpoints")
+        specs = {m.spec for m in members}
+        if len(specs) > 1:
+            raise PolicySpecError(f"ensemble members disagree on what they read or return: {sorted(map(str, specs))}")
+        self.members, self.spec = members, members[0].spec
+        self.checkpoint_step = [getattr(m, "checkpoint_step", None) for m in members]
+
+    def reset(self) -> None:
+        for m in self.members:
+            m.reset()
+
+    def __call__(self, obs: PolicyObservation) -> np.ndarray:
+        chunks = np.stack([np.asarray(m(obs), np.float64) for m in self.members])  # (M, H, 16)
+        out = chunks.mean(axis=0)
+        out[:, GRIPPER_DIM] = np.median(chunks[:, :, GRIPPER_DIM], axis=0)
+        return out

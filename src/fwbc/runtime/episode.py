@@ -14,6 +14,8 @@ from fwbc.control.wbc import WBC, WBCConfig
 from fwbc.data.checkpoint import shipped
 from fwbc.data.collect import EpisodeSummary
 from fwbc.runtime.actors import (
+    ENSEMBLE_SEP,
+    CheckpointEnsemble,
     DAggerActor,
     LocalPolicy,
     NoiseInjection,
@@ -236,8 +238,9 @@ def _latency_summary(queries: list[dict]) -> dict:
 def make_policy(
     policy: str, seed: int = 0, rtc: bool = False, api_key: str | None = None, noise_scale: float | None = None
 ):
-    """A policy by shipped name (tiny_none, tiny_estimated, tiny_gt), checkpoint folder, or the
-    ws:// URL of a policy server (`fwbc serve`)."""
+    """A policy by shipped name (tiny_none, tiny_estimated, tiny_gt), checkpoint folder, the
+    ws:// URL of a policy server (`fwbc serve`), or several checkpoints joined by `&` (an ensemble
+    whose chunks are averaged, `CheckpointEnsemble`)."""
     if str(policy).startswith(("ws://", "wss://")):
         if rtc:
             raise ValueError("--rtc needs a local policy (the websocket protocol carries no chunk prefix)")
@@ -249,6 +252,11 @@ def make_policy(
             return RemotePolicy(str(policy), api_key=api_key, seed=seed)
         except OSError as e:  # refused, unreachable, handshake rejected
             raise ValueError(f"{policy}: cannot reach the policy server: {e}") from e
+    if ENSEMBLE_SEP in str(policy):
+        if rtc:
+            raise ValueError("--rtc needs a single checkpoint (each ensemble member would guide its own chunk)")
+        members = [p for p in str(policy).split(ENSEMBLE_SEP) if p]
+        return CheckpointEnsemble([LocalPolicy(p, seed=seed, noise_scale=noise_scale) for p in members])
     return LocalPolicy(policy, seed=seed, rtc=rtc, noise_scale=noise_scale)
 
 
