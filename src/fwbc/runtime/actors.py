@@ -651,8 +651,9 @@ class CheckpointEnsemble:
         for m in self.members:
             m.reset()
 
-    def __call__(self, obs: PolicyObservation) -> np.ndarray:
-        chunks = np.stack([np.asarray(m(obs), np.float64) for m in self.members])  # (M, H, 16)
+    def __call__(self, obs: PolicyObservation, noise_seed: int | None = None) -> np.ndarray:
+        kw = {} if noise_seed is None else {"noise_seed": noise_seed}  # the policy server's seed, to every member
+        chunks = np.stack([np.asarray(m(obs, **kw), np.float64) for m in self.members])  # (M, H, 16)
         out = chunks.mean(axis=0)
         out[:, GRIPPER_DIM] = np.median(chunks[:, :, GRIPPER_DIM], axis=0)
         return out
