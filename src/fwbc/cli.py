@@ -400,6 +400,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             ema_decay=args.ema_decay,
             in_memory=args.in_memory,
             augment=args.augment,
+            model_image_px=args.model_image_px,
             state_drop=tuple(n for n in args.state_drop.split(",") if n),
             memory=tuple(n for n in args.memory.split(",") if n),
             extra_data=tuple(args.extra_data),
@@ -667,6 +668,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--augment",
         default="",
         help="training image augmentation, e.g. shift=4,brightness=0.2,contrast=0.2 (fwbc.policy.augment)",
+    )
+    pt.add_argument(
+        "--model-image-px",
+        type=int,
+        default=None,
+        help="tiny / small: the size π0.5 resizes camera images to (default 48; a multiple of the 8 px patch)",
     )
     pt.add_argument("--tokenizer", default=None, help="tokenizer name or local folder (pi05 preset: PaliGemma's)")
     pt.add_argument("--gradient-checkpointing", action="store_true", help="recompute activations (pi05 on one GPU)")

@@ -279,3 +279,14 @@ def test_extra_data_folders_train_together_with_their_own_splits(policy_dataset,
     two = train_stats(p.meta, p.lerobot.hf_dataset, train_eps, [(p.lerobot.hf_dataset, train_eps)])
     assert int(two["action"]["count"][0]) == 2 * int(one["action"]["count"][0])
     np.testing.assert_allclose(two["action"]["mean"], one["action"]["mean"], rtol=1e-9)
+
+
+def test_model_image_px_sets_the_resolution_the_vision_tower_sees(policy_dataset, tmp_path):
+    out = tmp_path / "px"
+    args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "2", "--force", "none"]
+    assert main([*args, "--steps", "1", "--model-image-px", "30"]) == 2  # not a multiple of the 8 px patch
+    assert main([*args, "--steps", "1", "--model-image-px", "32", "--in-memory"]) == 0
+    policy, _, _ = load_policy(out)
+    assert tuple(policy.config.image_resolution) == (32, 32)
+    vision = policy.model.paligemma_with_expert.paligemma.model.vision_tower.vision_model
+    assert vision.embeddings.num_patches == (32 // 8) ** 2

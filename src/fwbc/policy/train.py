@@ -63,6 +63,7 @@ class TrainArgs:
     in_memory: bool = False  # serve frames from memory (PolicyDataset(in_memory=True)): CPU presets
     ema_decay: float = 0.0  # > 0: the checkpoint's weights are an exponential moving average (issue 14)
     augment: str = ""  # training-time image augmentation, e.g. "shift=4,brightness=0.2" (fwbc.policy.augment)
+    model_image_px: int | None = None  # CPU presets: the size π0.5 resizes camera images to (default 48)
     progress: bool = True
 
 
@@ -316,6 +317,14 @@ def train(args: TrainArgs) -> Path:
         extra = {"tokenizer_name": args.tokenizer} if args.tokenizer else {}
         extra["gradient_checkpointing"] = args.gradient_checkpointing
         extra["memory_features"] = list(args.memory)  # checked by the config
+        if args.model_image_px is not None:
+            px = int(args.model_image_px)
+            if args.preset == "pi05" or px <= 0 or px % tiny_config().tiny_patch_size:
+                raise ValueError(
+                    f"--model-image-px {px}: a positive multiple of the patch size "
+                    f"{tiny_config().tiny_patch_size}, for the tiny and small presets"
+                )
+            extra["image_resolution"] = (px, px)
         if args.preset == "small":
             extra["scheduler_decay_steps"], extra["scheduler_warmup_steps"] = args.steps, min(200, args.steps // 10)
         cfg = make_config(args.preset, args.force, device=str(accelerator.device), **extra)
