@@ -1,0 +1,58 @@
+"""Where the door probe's first close at the handle happened, split by what the pads held: the hand's
+offset from the operator's grasp pose (world frame, x towards the door), and the arm's state at that
+instant read from the rollout's 200 Hz stream — joint tracking error |q_des − q| and joint speed
+(norms over six joints) and the base speed. A close on air with the arm on its target means the
+commanded pose was short, not that the servo lagged.
+Run: python benchmarks/door_close_offsets.py PROBE_OUT [PROBE_OUT …]  (each the --out folder of
+benchmarks/door_grasp_probe.py; its --json record is read from PROBE_OUT.json, or --json-dir/NAME.json)"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from door_grasp_probe import NEAR_HANDLE_CM
+
+from fwbc.data.stream import read_stream
+
+
+def first_closes(record: dict, out_dir: Path) -> dict[str, list[list[float]]]:
+    rows: dict[str, list[list[float]]] = {"bar held": [], "on air": []}
+    for t in record["trials"]:
+        near = [c for c in t["closes"] if c["hand_from_grasp_cm"] < NEAR_HANDLE_CM]
+        if not near:
+            continue
+        c = near[0]
+        st = read_stream(next((out_dir / f"seed{t['seed']}" / "stream").glob("*.parquet")))
+        i = int(np.searchsorted(st["t_s"], c["t_s"]))
+        track = np.linalg.norm(st["arm_q_des"][i] - st["arm_q"][i])
+        arm_speed, base_speed = np.linalg.norm(st["arm_dq"][i]), np.linalg.norm(st["gt_base_vel"][i][:2])
+        kind = "bar held" if c["bar_in_pads"] else "on air"
+        rows[kind].append([*c["hand_from_grasp_xyz_cm"], track, arm_speed, base_speed])
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("probe_out", nargs="+")
+    a = ap.parse_args()
+    for d in map(Path, a.probe_out):
+        rec = json.loads(d.with_suffix(".json").read_text())
+        rec = rec.get("figures", rec)
+        for kind, r in first_closes(rec, d).items():
+            if not r:
+                print(f"{d.name}: {kind}: none")
+                continue
+            r = np.array(r)
+            m, sd, med = r.mean(0), r.std(0), np.median(r, 0)
+            print(
+                f"{d.name}: {kind}: n {len(r)} | offset x/y/z mean {m[0]:+.1f} / {m[1]:+.1f} / {m[2]:+.1f} cm, "
+                f"s.d. {sd[0]:.1f} / {sd[1]:.1f} / {sd[2]:.1f}, x median {med[0]:+.1f} | joint error median "
+                f"{med[3]:.3f} rad, joint speed {med[4]:.2f} rad/s, base speed {med[5]:.3f} m/s"
+            )
+
+
+if __name__ == "__main__":
+    main()
