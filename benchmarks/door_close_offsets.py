@@ -3,8 +3,8 @@ offset from the operator's grasp pose (world frame, x towards the door), and the
 instant read from the rollout's 200 Hz stream — joint tracking error |q_des − q| and joint speed
 (norms over six joints) and the base speed. A close on air with the arm on its target means the
 commanded pose was short, not that the servo lagged.
-Run: python benchmarks/door_close_offsets.py PROBE_OUT [PROBE_OUT …]  (each the --out folder of
-benchmarks/door_grasp_probe.py; its --json record is read from PROBE_OUT.json, or --json-dir/NAME.json)"""
+Run: python benchmarks/door_close_offsets.py PROBE_OUT [PROBE_OUT …]  [--json OUT] (each the --out
+folder of benchmarks/door_grasp_probe.py, with its --json record beside it as PROBE_OUT.json)"""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ import numpy as np
 from door_grasp_probe import NEAR_HANDLE_CM
 
 from fwbc.data.stream import read_stream
+from fwbc.eval.report import add_json_arg, write_figures
 
 
 def first_closes(record: dict, out_dir: Path) -> dict[str, list[list[float]]]:
@@ -37,7 +38,9 @@ def first_closes(record: dict, out_dir: Path) -> dict[str, list[list[float]]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("probe_out", nargs="+")
+    add_json_arg(ap, "docs/policy/validation/door_close_offsets.json")
     a = ap.parse_args()
+    figures: dict[str, dict] = {}
     for d in map(Path, a.probe_out):
         rec = json.loads(d.with_suffix(".json").read_text())
         rec = rec.get("figures", rec)
@@ -47,11 +50,21 @@ def main() -> None:
                 continue
             r = np.array(r)
             m, sd, med = r.mean(0), r.std(0), np.median(r, 0)
+            figures.setdefault(d.name, {})[kind] = {
+                "n": len(r),
+                "offset_mean_cm": m[:3],
+                "offset_sd_cm": sd[:3],
+                "offset_x_median_cm": med[0],
+                "joint_error_median_rad": med[3],
+                "joint_speed_median_rps": med[4],
+                "base_speed_median_mps": med[5],
+            }
             print(
                 f"{d.name}: {kind}: n {len(r)} | offset x/y/z mean {m[0]:+.1f} / {m[1]:+.1f} / {m[2]:+.1f} cm, "
                 f"s.d. {sd[0]:.1f} / {sd[1]:.1f} / {sd[2]:.1f}, x median {med[0]:+.1f} | joint error median "
                 f"{med[3]:.3f} rad, joint speed {med[4]:.2f} rad/s, base speed {med[5]:.3f} m/s"
             )
+    write_figures(a.json, figures)
 
 
 if __name__ == "__main__":
