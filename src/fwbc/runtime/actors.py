@@ -634,7 +634,8 @@ class CheckpointEnsemble:
     member for its chunk and executes the per-step mean of the arm and base targets, and the median
     of the gripper target (with 3 or more members a majority, so one member's early close is not
     executed half-way). The members must agree on everything the loop reads (`PolicySpec`); each
-    keeps its own normaliser and noise seed. Query cost is the members' sum (run one after another)."""
+    keeps its own normaliser, and all draw the noise a single policy would (the same seeds). Query
+    cost is the members' sum (run one after another). Measured on the door: no gain (docs/policy.md)."""
 
     rtc = False
 
