@@ -65,3 +65,43 @@ def test_door_grasp_probe_sorts_closes_by_what_the_pads_hold():
     far = probe.closes(rows(0.0))
     far[0]["hand_from_grasp_cm"] = 30.0  # a close in mid-air on the way
     assert probe.outcome(1, far) == "no close at the handle"
+
+
+def test_door_close_offsets_reads_the_first_close_at_the_handle_and_the_arm_then(tmp_path, monkeypatch):
+    import importlib.util
+    import sys
+
+    import numpy as np
+
+    monkeypatch.syspath_prepend(str(BENCHMARKS))  # the script imports door_grasp_probe beside it
+    spec = importlib.util.spec_from_file_location("door_close_offsets", BENCHMARKS / "door_close_offsets.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    sys.modules.pop("door_grasp_probe", None)
+    t = np.arange(0.0, 2.0, 0.005)
+    q = np.zeros((len(t), 6))
+    streams = {
+        1: {"t_s": t, "arm_q": q, "arm_q_des": q + 0.01, "arm_dq": q, "gt_base_vel": np.zeros((len(t), 6))},
+        2: {"t_s": t, "arm_q": q, "arm_q_des": q + 0.1, "arm_dq": q + 1.0, "gt_base_vel": np.ones((len(t), 6))},
+    }
+    for seed in streams:
+        (tmp_path / f"seed{seed}" / "stream").mkdir(parents=True)
+        (tmp_path / f"seed{seed}" / "stream" / "ep_000000.parquet").touch()
+    monkeypatch.setattr(mod, "read_stream", lambda p: streams[int(p.parts[-3].removeprefix("seed"))])
+
+    def close(t_s, cm, held):
+        return {"t_s": t_s, "hand_from_grasp_cm": cm, "hand_from_grasp_xyz_cm": [-cm, 0.0, 0.0], "bar_in_pads": held}
+
+    record = {
+        "trials": [
+            {"seed": 1, "closes": [close(0.2, 30.0, False), close(0.5, 1.0, True), close(0.9, 4.0, False)]},
+            {"seed": 2, "closes": [close(1.0, 4.0, False)]},
+            {"seed": 3, "closes": []},  # no close: no stream read
+        ]
+    }
+    rows = mod.first_closes(record, tmp_path)
+    assert len(rows["bar held"]) == 1 and len(rows["on air"]) == 1  # the 30 cm close and the later one skipped
+    held, air = rows["bar held"][0], rows["on air"][0]
+    assert held[:3] == [-1.0, 0.0, 0.0] and abs(held[3] - 0.01 * np.sqrt(6)) < 1e-12 and held[4] == 0.0
+    assert abs(air[3] - 0.1 * np.sqrt(6)) < 1e-12 and abs(air[4] - np.sqrt(6)) < 1e-12
+    assert abs(air[5] - np.sqrt(2)) < 1e-12  # the base speed from vx, vy only

@@ -318,12 +318,9 @@ def train(args: TrainArgs) -> Path:
         extra["gradient_checkpointing"] = args.gradient_checkpointing
         extra["memory_features"] = list(args.memory)  # checked by the config
         if args.model_image_px is not None:
-            px = int(args.model_image_px)
-            if args.preset == "pi05" or px <= 0 or px % tiny_config().tiny_patch_size:
-                raise ValueError(
-                    f"--model-image-px {px}: a positive multiple of the patch size "
-                    f"{tiny_config().tiny_patch_size}, for the tiny and small presets"
-                )
+            px, patch = int(args.model_image_px), tiny_config().tiny_patch_size
+            if args.preset == "pi05" or px <= 0 or px % patch:
+                raise ValueError(f"--model-image-px {px}: a positive multiple of the {patch} px patch (tiny, small)")
             extra["image_resolution"] = (px, px)
         if args.preset == "small":
             extra["scheduler_decay_steps"], extra["scheduler_warmup_steps"] = args.steps, min(200, args.steps // 10)
