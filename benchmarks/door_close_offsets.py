@@ -1,8 +1,11 @@
 """Where the door probe's first close at the handle happened, split by what the pads held: the hand's
 offset from the operator's grasp pose (world frame, x towards the door), and the arm's state at that
 instant read from the rollout's 200 Hz stream — joint tracking error |q_des − q| and joint speed
-(norms over six joints) and the base speed. A close on air with the arm on its target means the
-commanded pose was short, not that the servo lagged.
+(norms over six joints) and the base speed — and where the hand goes in the second after it, read from the
+probe's 20 Hz rows (x 0.5 s later, the farthest x within 1 s). A close on air with the arm on its target
+means the commanded pose was short, not that the servo lagged; a hand that then stops short (rather
+than going on to the bar with closed fingers) means the chunk aimed there: a misjudged depth, not a
+close issued before the hand arrived.
 Run: python benchmarks/door_close_offsets.py PROBE_OUT [PROBE_OUT …]  [--json OUT] (each the --out
 folder of benchmarks/door_grasp_probe.py, with its --json record beside it as PROBE_OUT.json)"""
 
@@ -30,8 +33,12 @@ def first_closes(record: dict, out_dir: Path) -> dict[str, list[list[float]]]:
         i = int(np.searchsorted(st["t_s"], c["t_s"]))
         track = np.linalg.norm(st["arm_q_des"][i] - st["arm_q"][i])
         arm_speed, base_speed = np.linalg.norm(st["arm_dq"][i]), np.linalg.norm(st["gt_base_vel"][i][:2])
+        pr = np.load(out_dir / f"seed{t['seed']}" / "probe_rows.npz")
+        x_cm, after = 100 * pr["hand_from_grasp_m"][:, 0], (pr["t_s"] > c["t_s"]) & (pr["t_s"] <= c["t_s"] + 1.0)
+        x_later_cm = float(np.interp(c["t_s"] + 0.5, pr["t_s"], x_cm))
+        x_max_cm = float(x_cm[after].max()) if after.any() else float("nan")
         kind = "bar held" if c["bar_in_pads"] else "on air"
-        rows[kind].append([*c["hand_from_grasp_xyz_cm"], track, arm_speed, base_speed])
+        rows[kind].append([*c["hand_from_grasp_xyz_cm"], track, arm_speed, base_speed, x_later_cm, x_max_cm])
     return rows
 
 
@@ -58,11 +65,15 @@ def main() -> None:
                 "joint_error_median_rad": med[3],
                 "joint_speed_median_rps": med[4],
                 "base_speed_median_mps": med[5],
+                "x_after_0p5s_median_cm": med[6],
+                "x_max_within_1s_median_cm": med[7],
+                "reached_x_above_minus1cm_within_1s": int((r[:, 7] > -1.0).sum()),
             }
             print(
                 f"{d.name}: {kind}: n {len(r)} | offset x/y/z mean {m[0]:+.1f} / {m[1]:+.1f} / {m[2]:+.1f} cm, "
                 f"s.d. {sd[0]:.1f} / {sd[1]:.1f} / {sd[2]:.1f}, x median {med[0]:+.1f} | joint error median "
-                f"{med[3]:.3f} rad, joint speed {med[4]:.2f} rad/s, base speed {med[5]:.3f} m/s"
+                f"{med[3]:.3f} rad, joint speed {med[4]:.2f} rad/s, base speed {med[5]:.3f} m/s | x median 0.5 s "
+                f"later {med[6]:+.1f} cm, farthest within 1 s {med[7]:+.1f} (> −1 cm in {int((r[:, 7] > -1).sum())})"
             )
     write_figures(a.json, figures)
 

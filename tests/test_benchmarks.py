@@ -87,6 +87,9 @@ def test_door_close_offsets_reads_the_first_close_at_the_handle_and_the_arm_then
     for seed in streams:
         (tmp_path / f"seed{seed}" / "stream").mkdir(parents=True)
         (tmp_path / f"seed{seed}" / "stream" / "ep_000000.parquet").touch()
+        t20 = np.arange(0.0, 2.0, 0.05)  # the probe's 20 Hz rows: seed 1's hand reaches x = 0, seed 2's stops at -3 cm
+        x_m = np.minimum(-0.05 + 0.05 * t20, 0.0) if seed == 1 else np.full(len(t20), -0.03)
+        np.savez(tmp_path / f"seed{seed}" / "probe_rows.npz", t_s=t20, hand_from_grasp_m=np.c_[x_m, 0 * t20, 0 * t20])
     monkeypatch.setattr(mod, "read_stream", lambda p: streams[int(p.parts[-3].removeprefix("seed"))])
 
     def close(t_s, cm, held):
@@ -105,3 +108,5 @@ def test_door_close_offsets_reads_the_first_close_at_the_handle_and_the_arm_then
     assert held[:3] == [-1.0, 0.0, 0.0] and abs(held[3] - 0.01 * np.sqrt(6)) < 1e-12 and held[4] == 0.0
     assert abs(air[3] - 0.1 * np.sqrt(6)) < 1e-12 and abs(air[4] - np.sqrt(6)) < 1e-12
     assert abs(air[5] - np.sqrt(2)) < 1e-12  # the base speed from vx, vy only
+    assert abs(held[6]) < 1e-9 and held[7] == 0.0  # at x = 0 by 0.5 s after the 0.5 s close
+    assert abs(air[6] + 3.0) < 1e-9 and abs(air[7] + 3.0) < 1e-9  # stays 3 cm short
