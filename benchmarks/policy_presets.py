@@ -1,8 +1,9 @@
 """Size and CPU speed of the pi05_force CPU presets (tiny, small): parameters, one training step
 (flow-matching forward + backward + AdamW, batch 16) and one chunk inference (batch 1, 10 Euler
-steps), on one thread, every preset measured interleaved in the same process.
+steps), on one thread, every preset measured interleaved in the same process. `--image-px 64` adds
+`small` at that model image size (`fwbc policy train --model-image-px`) as a further row.
 
-Run: python benchmarks/policy_presets.py [--steps 20] [--threads 1] [--json docs/policy/presets.json]
+Run: python benchmarks/policy_presets.py [--steps 20] [--threads 1] [--image-px 64] [--json docs/policy/presets.json]
 """
 
 from __future__ import annotations
@@ -20,14 +21,14 @@ logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
 CAMERAS = ("base", "hand", "third")
 
 
-def build(preset: str, batch_size: int):
+def build(preset: str, batch_size: int, image_px: int | None = None):
     from lerobot.configs import FeatureType, PolicyFeature
 
     from fwbc.policy.modeling_pi05_force import PI05ForcePolicy
     from fwbc.policy.train import make_config
 
     torch.manual_seed(0)
-    cfg = make_config(preset, "estimated")
+    cfg = make_config(preset, "estimated", **({"image_resolution": (image_px, image_px)} if image_px else {}))
     px = cfg.image_resolution[0]
     cfg.input_features = {"observation.state": PolicyFeature(FeatureType.STATE, (16,))}
     for cam in CAMERAS:
@@ -72,10 +73,13 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--image-px", type=int, default=None, help="also time `small` at this model image size")
     add_json_arg(ap, "docs/policy/presets.json")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     presets = {p: build(p, args.batch) for p in ("tiny", "small")}
+    if args.image_px:
+        presets[f"small@{args.image_px}"] = build("small", args.batch, args.image_px)
     for _, _, step, infer in presets.values():  # warm-up
         for _ in range(2):
             step()
@@ -98,7 +102,7 @@ def main() -> None:
         figs[p] = {"parameters": n, "image_px": cfg.image_resolution[0], "train_step_ms": 1e3 * s}
         figs[p] |= {"steps_per_cpu_hour": 3600 / s, "chunk_inference_ms": 1e3 * statistics.median(t_inf[p])}
         print(
-            f"  {p:5s} {n / 1e6:5.2f} M parameters, {cfg.image_resolution[0]} px: train step {s * 1e3:7.1f} ms "
+            f"  {p:8s} {n / 1e6:5.2f} M parameters, {cfg.image_resolution[0]} px: train step {s * 1e3:7.1f} ms "
             f"({1 / s:5.2f} steps/s, ×{s / base:.2f} tiny; {3600 / s:,.0f} steps per CPU-hour), "
             f"chunk inference {statistics.median(t_inf[p]) * 1e3:6.1f} ms"
         )
