@@ -196,3 +196,34 @@ def test_the_door_labeller_labels_a_grasp_where_the_policys_hand_already_hovers_
     q_at = wbc.solve_arm_ik(q_near, grasp_b, quat_b)
     labeller.act(2 / 15, dataclasses.replace(s, t_s=s.t_s + 2 / 15, arm_q=q_at), sim)
     assert labeller.state == "close"  # the measured hand is at the grasp point: close
+
+
+def test_the_door_grasp_scatter_moves_where_the_operator_parks_and_it_still_opens_the_door(tmp_path):
+    # without a scatter the operator parks within millimetres of one pose relative to the bar, so its
+    # demonstrations teach one fixed reach; with it the arm reaches the bar from a scattered stop
+    from fwbc.data.stream import read_stream
+    from fwbc.teleop.door import DoorOperator
+
+    plain, op_cls, _, wbc, _ = start_task("door", 20001)
+    scattered, _, _, _, _ = start_task("door", 20001, task_params=("grasp_scatter_m=0.05",))
+    assert {k: v for k, v in plain.values.items() if k != "grasp_scatter_m"} == {
+        k: v for k, v in scattered.values.items() if k != "grasp_scatter_m"
+    }  # the world's draws
+    assert not np.any(op_cls(plain, wbc).grasp_offset_xy_m)
+    offset = op_cls(scattered, wbc).grasp_offset_xy_m
+    assert 0.01 < np.abs(offset).max() <= 0.05
+
+    def bar_in_base_at_grasp(task_params, out):
+        rec = run_episode("door", 0, 20001, out, cameras=False, task_params=task_params)
+        task, *_ = start_task("door", 20001, task_params=task_params)
+        st = read_stream(out / rec.stream)
+        i = int(np.searchsorted(st["t_s"], rec.stage_times_s[1]))
+        w, _, _, z = st["gt_base_quat_wxyz"][i]
+        yaw = 2 * np.arctan2(z, w)  # the base stays level
+        d = DoorOperator.grasp_point_world(task, 0.0, 0.0)[:2] - st["gt_base_pos"][i][:2]
+        return rec, np.array([np.cos(yaw) * d[0] + np.sin(yaw) * d[1], -np.sin(yaw) * d[0] + np.cos(yaw) * d[1]])
+
+    rec0, bar0 = bar_in_base_at_grasp((), tmp_path / "plain")
+    rec1, bar1 = bar_in_base_at_grasp(("grasp_scatter_m=0.05",), tmp_path / "scattered")
+    assert rec0.stage == 5 and rec1.stage == 5
+    np.testing.assert_allclose(bar1 - bar0, -offset, atol=0.008)  # the base stopped offset, the hand still grasped

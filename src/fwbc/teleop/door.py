@@ -74,6 +74,11 @@ class DoorOperator(Operator):
         self._cross_checked = False
         self._held_frames = 0  # consecutive frames with the handle in both pads (negative: not in them)
         self._direct = False  # labelling: the reach goes straight from the measured hand to the grasp
+        # The operator parks within 0.2 cm of one pose relative to the bar, so without a scatter its
+        # demonstrations reach the bar from one place only and a policy learns a fixed reach (a base
+        # parked 3 cm off then closes 3 cm off: docs/policy.md); its own RNG, so the world's draws stay
+        m = float(task.grasp_scatter_m)
+        self.grasp_offset_xy_m = np.random.default_rng(task.p.seed + 7_919).uniform(-m, m, 2) if m > 0 else np.zeros(2)
 
     def _regrasp(self, t: float) -> None:
         """Labelling: reach the grasp pose again from where the policy's arm is (the label's arm
@@ -128,7 +133,7 @@ class DoorOperator(Operator):
             self.goto("approach", t)
             st = self.state
         g = task.handle_point_world(self.grasp_along_bar_m, 0.0, 0.0)
-        standoff = np.array([g[0] - self.standoff_m, g[1]])
+        standoff = np.array([g[0] - self.standoff_m, g[1]]) + self.grasp_offset_xy_m
         if self.labelling:
             st = self._follow_the_world(t, s, sim, standoff)
         if st == "approach":

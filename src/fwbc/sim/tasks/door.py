@@ -65,6 +65,10 @@ class Door(Task):
         "backcheck_nms": Param(backcheck_nms, 0, 0, "N·m·s/rad", "back-check damping while the door closes", (0, 1000)),
         "handle_height_m": Param(handle_height_m, 0, 0, "m", "lever pivot height above the floor", (0.5, 0.9)),
         "leaf_mass_kg": Param(leaf_mass_kg, 0, 0, "kg", "door leaf mass", (1.0, 40.0)),
+        # the demonstrator's, not the world's: > 0 scatters where its base stops for the grasp (teleop/door.py)
+        "grasp_scatter_m": Param(
+            0.0, 0, 0, "m", "operator's grasp stop scattered within ± this in x and y (0: its standoff)", (0.0, 0.08)
+        ),
         **BASE_START_PARAMS,
         "base_y_m": Param(0.0, -0.35, -0.15, "m", "start position of the base along world y", (-1.0, 1.0)),
     }
@@ -74,7 +78,7 @@ class Door(Task):
         self.wall_x = self.draw("wall_x_m")
         self.hinge_xy = np.array([self.wall_x + self.wall_thickness_m * 0.75, 0.45])
         self.closer_k = self.draw("closer_k_nm_per_rad")
-        for name in ("lever_k_nm_per_rad", "backcheck_nms", "handle_height_m", "leaf_mass_kg"):
+        for name in ("lever_k_nm_per_rad", "backcheck_nms", "handle_height_m", "leaf_mass_kg", "grasp_scatter_m"):
             setattr(self, name, self.draw(name))
 
     def world_xml(self) -> str:
