@@ -110,3 +110,19 @@ def test_door_close_offsets_reads_the_first_close_at_the_handle_and_the_arm_then
     assert abs(air[5] - np.sqrt(2)) < 1e-12  # the base speed from vx, vy only
     assert abs(held[6]) < 1e-9 and held[7] == 0.0  # at x = 0 by 0.5 s after the 0.5 s close
     assert abs(air[6] + 3.0) < 1e-9 and abs(air[7] + 3.0) < 1e-9  # stays 3 cm short
+
+
+def test_door_reach_depth_puts_world_points_in_the_base_frame(monkeypatch):
+    import importlib.util
+    import sys
+
+    import numpy as np
+
+    monkeypatch.syspath_prepend(str(BENCHMARKS))
+    spec = importlib.util.spec_from_file_location("door_reach_depth", BENCHMARKS / "door_reach_depth.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    sys.modules.pop("door_grasp_probe", None)
+    yaw90 = np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])  # base facing world +y
+    np.testing.assert_allclose(mod.world_to_base_xy([1.0, 3.0, 0.7], [1.0, 2.0, 0.4], yaw90), [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(mod.world_to_base_xy([0.0, 2.0], [1.0, 2.0], yaw90), [0.0, 1.0], atol=1e-12)
