@@ -22,15 +22,25 @@ from fwbc.data.stream import read_stream
 from fwbc.eval.report import add_json_arg, write_figures
 
 
-def first_closes(record: dict, out_dir: Path) -> dict[str, list[list[float]]]:
-    rows: dict[str, list[list[float]]] = {"bar held": [], "on air": []}
+def read_probe(out_dir: Path) -> dict:
+    """The door probe's record (PROBE_OUT.json beside its --out folder)."""
+    rec = json.loads(out_dir.with_suffix(".json").read_text())
+    return rec.get("figures", rec)
+
+
+def first_closes_at_handle(record: dict, out_dir: Path):
+    """(trial, its first close within NEAR_HANDLE_CM of the grasp pose, the trial's 200 Hz stream, the
+    stream's index at that close) for every trial that closed near the handle."""
     for t in record["trials"]:
         near = [c for c in t["closes"] if c["hand_from_grasp_cm"] < NEAR_HANDLE_CM]
-        if not near:
-            continue
-        c = near[0]
-        st = read_stream(next((out_dir / f"seed{t['seed']}" / "stream").glob("*.parquet")))
-        i = int(np.searchsorted(st["t_s"], c["t_s"]))
+        if near:
+            st = read_stream(next((out_dir / f"seed{t['seed']}" / "stream").glob("*.parquet")))
+            yield t, near[0], st, int(np.searchsorted(st["t_s"], near[0]["t_s"]))
+
+
+def first_closes(record: dict, out_dir: Path) -> dict[str, list[list[float]]]:
+    rows: dict[str, list[list[float]]] = {"bar held": [], "on air": []}
+    for t, c, st, i in first_closes_at_handle(record, out_dir):
         track = np.linalg.norm(st["arm_q_des"][i] - st["arm_q"][i])
         arm_speed, base_speed = np.linalg.norm(st["arm_dq"][i]), np.linalg.norm(st["gt_base_vel"][i][:2])
         pr = np.load(out_dir / f"seed{t['seed']}" / "probe_rows.npz")
@@ -49,9 +59,7 @@ def main() -> None:
     a = ap.parse_args()
     figures: dict[str, dict] = {}
     for d in map(Path, a.probe_out):
-        rec = json.loads(d.with_suffix(".json").read_text())
-        rec = rec.get("figures", rec)
-        for kind, r in first_closes(rec, d).items():
+        for kind, r in first_closes(read_probe(d), d).items():
             if not r:
                 print(f"{d.name}: {kind}: none")
                 continue

@@ -9,24 +9,24 @@ Run: python benchmarks/door_reach_depth.py [--probes PROBE_OUT …] [--demos DAT
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
+import mujoco
 import numpy as np
-from door_grasp_probe import NEAR_HANDLE_CM
+from door_close_offsets import first_closes_at_handle, read_probe
 
+from fwbc.data.collect import read_manifest
 from fwbc.data.stream import read_stream
 from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.runtime.episode import start_task
 from fwbc.teleop.door import DoorOperator
 
 
-def world_to_base_xy(xy_w: np.ndarray, base_pos: np.ndarray, base_quat_wxyz: np.ndarray) -> np.ndarray:
-    """A world point's x, y in the base frame (yaw only: the base stays level to within a few degrees)."""
-    w, x, y, z = base_quat_wxyz
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    d = np.asarray(xy_w)[:2] - np.asarray(base_pos)[:2]
-    return np.array([np.cos(yaw) * d[0] + np.sin(yaw) * d[1], -np.sin(yaw) * d[0] + np.cos(yaw) * d[1]])
+def world_to_base_xy(p_world: np.ndarray, base_pos: np.ndarray, base_quat_wxyz: np.ndarray) -> np.ndarray:
+    """A world point's x, y in the base frame B, from B's recorded pose."""
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, np.asarray(base_quat_wxyz, float))
+    return (rot.reshape(3, 3).T @ (np.asarray(p_world, float) - np.asarray(base_pos, float)))[:2]
 
 
 def bar_world(task_name: str, seed: int, episode: int = 0, variant: str = "", task_params=()) -> np.ndarray:
@@ -36,16 +36,8 @@ def bar_world(task_name: str, seed: int, episode: int = 0, variant: str = "", ta
 
 def probe_rows(out_dir: Path) -> np.ndarray:
     """Rows (bar x, bar y, hand x, hand y in B, m; bar held 0/1), one per trial with a close at the handle."""
-    rec = json.loads(out_dir.with_suffix(".json").read_text())
-    rec = rec.get("figures", rec)
     rows = []
-    for t in rec["trials"]:
-        near = [c for c in t["closes"] if c["hand_from_grasp_cm"] < NEAR_HANDLE_CM]
-        if not near:
-            continue
-        c = near[0]
-        st = read_stream(next((out_dir / f"seed{t['seed']}" / "stream").glob("*.parquet")))
-        i = int(np.searchsorted(st["t_s"], c["t_s"]))
+    for t, c, st, i in first_closes_at_handle(read_probe(out_dir), out_dir):
         bar = bar_world("door", t["seed"])
         hand = bar + np.asarray(c["hand_from_grasp_xyz_cm"]) / 100
         pos, quat = st["gt_base_pos"][i], st["gt_base_quat_wxyz"][i]
@@ -56,8 +48,7 @@ def probe_rows(out_dir: Path) -> np.ndarray:
 def demo_rows(data: Path) -> np.ndarray:
     """The bar in B at each door-with-closer demonstration's Grasp stage (x, y; m)."""
     rows = []
-    for line in (data / "manifest.jsonl").read_text().splitlines():
-        m = json.loads(line)
+    for m in read_manifest(data):
         if m["task"] != "door" or len(m["stage_times_s"]) < 2:
             continue
         st = read_stream(data / m["stream"])

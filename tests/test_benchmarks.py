@@ -123,6 +123,7 @@ def test_door_reach_depth_puts_world_points_in_the_base_frame(monkeypatch):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     sys.modules.pop("door_grasp_probe", None)
+    sys.modules.pop("door_close_offsets", None)
     yaw90 = np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])  # base facing world +y
     np.testing.assert_allclose(mod.world_to_base_xy([1.0, 3.0, 0.7], [1.0, 2.0, 0.4], yaw90), [1.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(mod.world_to_base_xy([0.0, 2.0], [1.0, 2.0], yaw90), [0.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(mod.world_to_base_xy([0.0, 2.0, 0.4], [1.0, 2.0, 0.4], yaw90), [0.0, 1.0], atol=1e-12)

@@ -201,6 +201,8 @@ def test_the_door_labeller_labels_a_grasp_where_the_policys_hand_already_hovers_
 def test_the_door_grasp_scatter_moves_where_the_operator_parks_and_it_still_opens_the_door(tmp_path):
     # without a scatter the operator parks within millimetres of one pose relative to the bar, so its
     # demonstrations teach one fixed reach; with it the arm reaches the bar from a scattered stop
+    import mujoco
+
     from fwbc.data.stream import read_stream
     from fwbc.teleop.door import DoorOperator
 
@@ -218,10 +220,9 @@ def test_the_door_grasp_scatter_moves_where_the_operator_parks_and_it_still_open
         task, *_ = start_task("door", 20001, task_params=task_params)
         st = read_stream(out / rec.stream)
         i = int(np.searchsorted(st["t_s"], rec.stage_times_s[1]))
-        w, _, _, z = st["gt_base_quat_wxyz"][i]
-        yaw = 2 * np.arctan2(z, w)  # the base stays level
-        d = DoorOperator.grasp_point_world(task, 0.0, 0.0)[:2] - st["gt_base_pos"][i][:2]
-        return rec, np.array([np.cos(yaw) * d[0] + np.sin(yaw) * d[1], -np.sin(yaw) * d[0] + np.cos(yaw) * d[1]])
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, st["gt_base_quat_wxyz"][i])
+        return rec, (rot.reshape(3, 3).T @ (DoorOperator.grasp_point_world(task, 0.0, 0.0) - st["gt_base_pos"][i]))[:2]
 
     rec0, bar0 = bar_in_base_at_grasp((), tmp_path / "plain")
     rec1, bar1 = bar_in_base_at_grasp(("grasp_scatter_m=0.05",), tmp_path / "scattered")
