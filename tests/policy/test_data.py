@@ -74,3 +74,36 @@ def test_in_memory_items_equal_lerobots(policy_dataset, episodes):
             else:
                 assert v.dtype == a[k].dtype and torch.equal(v.reshape(a[k].shape), a[k]), (i, k)
         assert b["action_is_pad"].any() == a["action_is_pad"].any()
+
+
+def test_history_cache_survives_a_concurrent_writer_and_truncation(policy_dataset, monkeypatch):
+    """Two trainings that fill one folder's cache at the same time both finish (a shared temporary name
+    let the first rename take the second's file away), and a truncated cache is recomputed, not fatal."""
+    import os
+
+    import fwbc.policy.data as data
+
+    cache_dir = policy_dataset / "interaction_est"
+    for f in cache_dir.glob("*.npz") if cache_dir.exists() else []:
+        f.unlink()
+    real_replace, nested = os.replace, []
+
+    def replace_after_another_writer(src, dst):
+        if not nested:  # the other training writes and renames its cache in between
+            nested.append(1)
+            data.estimated_histories(policy_dataset, progress=False)
+        real_replace(src, dst)
+
+    monkeypatch.setattr(data.os, "replace", replace_after_another_writer)
+    first = data.estimated_histories(policy_dataset, progress=False)
+    monkeypatch.setattr(data.os, "replace", real_replace)
+    (cache,) = cache_dir.glob("*.npz")  # one cache, no temporary files left behind
+    cache.write_bytes(cache.read_bytes()[:100])  # truncated, as by a kill mid-write on another filesystem
+    with pytest.warns(UserWarning, match="unreadable cache"):
+        again = data.estimated_histories(policy_dataset, progress=False)
+    assert set(again) == set(first)
+    for e in first:
+        np.testing.assert_array_equal(again[e][0], first[e][0])
+        np.testing.assert_array_equal(again[e][1], first[e][1])
+    with np.load(cache) as z:  # rewritten whole
+        assert len(z.files) == 2 * len(first)

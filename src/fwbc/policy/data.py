@@ -19,6 +19,9 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
+import uuid
+import warnings
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -65,8 +68,12 @@ def estimated_histories(data_dir: str | os.PathLike, estimator: str | os.PathLik
     if not rows:
         raise PolicyDataError(f"{root}: no finished episodes (manifest.jsonl)")
     if cache.exists():
-        with np.load(cache) as z:
-            out = {int(k[2:]): (z[k], z["m_" + k[2:]]) for k in z.files if k.startswith("v_")}
+        try:
+            with np.load(cache) as z:
+                out = {int(k[2:]): (z[k], z["m_" + k[2:]]) for k in z.files if k.startswith("v_")}
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:  # truncated: recompute it
+            warnings.warn(f"{cache}: unreadable cache ({err}); recomputing it", stacklevel=2)
+            out = {}
         if set(out) >= {r["episode"] for r in rows}:
             return out
     est = HSRForce.load(ck)
@@ -76,9 +83,14 @@ def estimated_histories(data_dir: str | os.PathLike, estimator: str | os.PathLik
         fr = load_frames(root / r["frames"])
         out[r["episode"]] = episode_histories(est, st, np.asarray(fr["t_s"], np.float64))
     cache.parent.mkdir(exist_ok=True)
-    tmp = cache.with_suffix(".tmp.npz")
-    np.savez(tmp, **{f"v_{e}": v for e, (v, _) in out.items()}, **{f"m_{e}": m for e, (_, m) in out.items()})
-    os.replace(tmp, cache)
+    # One temporary file per writer: two trainings started together on one folder both fill the cache
+    # (the same content); a shared temporary name let one's rename take the other's file away.
+    tmp = cache.with_name(f"{cache.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp.npz")
+    try:
+        np.savez(tmp, **{f"v_{e}": v for e, (v, _) in out.items()}, **{f"m_{e}": m for e, (_, m) in out.items()})
+        os.replace(tmp, cache)
+    finally:
+        tmp.unlink(missing_ok=True)
     return out
 
 
