@@ -7,6 +7,7 @@ columns past the required set are extensions (documented in docs/data.md).
 from __future__ import annotations
 
 import os
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +73,19 @@ OPTIONAL_DEFAULTS: dict[str, object] = {
     "event": "",
 }
 STREAM_COLUMNS = {**REQUIRED_COLUMNS, **EXTENSION_COLUMNS}
+
+
+def atomic_savez(path: str | os.PathLike, /, *, compressed: bool = True, **arrays) -> None:
+    """np.savez(_compressed) to `path` through a temporary file of this writer's own, then a rename: a
+    crash leaves no partial file, and two writers of one path (two trainings filling one folder's cache)
+    cannot take each other's temporary file away."""
+    path = Path(path)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp.npz")
+    try:
+        (np.savez_compressed if compressed else np.savez)(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 class StreamFileError(ValueError):

@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
-import uuid
 import warnings
 import zipfile
 from pathlib import Path
@@ -31,7 +30,7 @@ from tqdm import tqdm
 from fwbc.data.checkpoint import shipped
 from fwbc.data.collect import CAMERAS, MEMORY_KEYS, STATE_NAMES, load_frames, memory_sequences, read_manifest
 from fwbc.data.split import SPLITS, heldout_split
-from fwbc.data.stream import read_stream
+from fwbc.data.stream import atomic_savez, read_stream
 from fwbc.interaction.buffer import histories_at
 from fwbc.interaction.descriptor import contact_descriptor_batch
 from fwbc.robot.interface import POLICY_HZ
@@ -83,14 +82,10 @@ def estimated_histories(data_dir: str | os.PathLike, estimator: str | os.PathLik
         fr = load_frames(root / r["frames"])
         out[r["episode"]] = episode_histories(est, st, np.asarray(fr["t_s"], np.float64))
     cache.parent.mkdir(exist_ok=True)
-    # One temporary file per writer: two trainings started together on one folder both fill the cache
-    # (the same content); a shared temporary name let one's rename take the other's file away.
-    tmp = cache.with_name(f"{cache.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp.npz")
-    try:
-        np.savez(tmp, **{f"v_{e}": v for e, (v, _) in out.items()}, **{f"m_{e}": m for e, (_, m) in out.items()})
-        os.replace(tmp, cache)
-    finally:
-        tmp.unlink(missing_ok=True)
+    # two trainings started together on one folder both fill it (the same content): atomic_savez's
+    # per-writer temporary file keeps one's rename from taking the other's file away
+    v = {f"v_{e}": v for e, (v, _) in out.items()}
+    atomic_savez(cache, compressed=False, **v, **{f"m_{e}": m for e, (_, m) in out.items()})
     return out
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from fwbc.control.action import executed_action
-from fwbc.data.stream import StreamWriter
+from fwbc.data.stream import StreamWriter, atomic_savez
 from fwbc.robot.interface import POLICY_HZ
 
 
@@ -80,12 +80,6 @@ def stream_row(d, world, episode: int, phase: str, payload_kg: float) -> dict:
     return row
 
 
-def _atomic_savez(path: Path, **arrays) -> None:
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, path)
-
-
 class EpisodeLog:
     """Writes `stream_path` (parquet) and `frames_path` (npz) when the episode ends (atomically:
     a crash leaves no partial file). Frames: state, action (what the WBC executed), tick, t_s,
@@ -140,7 +134,7 @@ class EpisodeLog:
             arrays["chunk_latency_s"] = np.array([q["latency_s"] for q in queries])
             arrays["chunk_actions"] = np.stack([chunks[q["chunk_id"]].actions for q in queries]).astype(np.float32)
         self.frames_path.parent.mkdir(parents=True, exist_ok=True)
-        _atomic_savez(self.frames_path, task_text=np.array(loop.task_text), **arrays)
+        atomic_savez(self.frames_path, task_text=np.array(loop.task_text), **arrays)
 
 
 def chunk_switch_jumps_rad(frames_path: str | os.PathLike) -> np.ndarray:
