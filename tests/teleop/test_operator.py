@@ -228,3 +228,21 @@ def test_the_door_grasp_scatter_moves_where_the_operator_parks_and_it_still_open
     rec1, bar1 = bar_in_base_at_grasp(("grasp_scatter_m=0.05",), tmp_path / "scattered")
     assert rec0.stage == 5 and rec1.stage == 5
     np.testing.assert_allclose(bar1 - bar0, -offset, atol=0.008)  # the base stopped offset, the hand still grasped
+
+
+def test_the_door_guarded_reach_closes_where_the_palm_meets_the_bar_and_still_opens_the_door(tmp_path):
+    # a timed reach stops at one depth, which a policy must judge from its cameras; the guarded one
+    # advances until the palm meets the bar, so the demonstrations' cue to close is a felt contact
+    from fwbc.data.stream import read_stream
+
+    def push_before_grasp_n(task_params, out):
+        rec = run_episode("door", 0, 20001, out, cameras=False, task_params=task_params)
+        st = read_stream(out / rec.stream)
+        before = (st["t_s"] > rec.stage_times_s[1] - 0.4) & (st["t_s"] <= rec.stage_times_s[1])
+        return rec, float(np.linalg.norm(st["gt_wrench_ee"][before][:, :3], axis=1).max())
+
+    rec0, f_timed = push_before_grasp_n((), tmp_path / "timed")
+    rec1, f_guarded = push_before_grasp_n(("grasp_guarded=1",), tmp_path / "guarded")
+    assert rec0.stage == 5 and rec1.stage == 5
+    assert f_timed < 5.0 < f_guarded  # the timed hand closes around the bar; the guarded one pressed it first
+    assert rec1.stage_times_s[1] > rec0.stage_times_s[1]  # the advance is slower than the timed reach

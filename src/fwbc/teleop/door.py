@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 from fwbc.sim.robot_sim import HOME_ARM_Q_RAD
-from fwbc.sim.tasks.base import base_pose, grasped
+from fwbc.sim.tasks.base import base_pose, grasped, touching
 from fwbc.sim.tasks.door import Door
 from fwbc.teleop.operator import Operator, OperatorAction
 
@@ -67,6 +67,14 @@ class DoorOperator(Operator):
     label_grasp_tol_m = 0.02
     label_regrasp_s = 3.0  # closed this long without the handle in the pads: start again
     label_hand_near_m = 0.10
+    # guarded reach (`grasp_guarded`): a timed reach stops at one depth that a policy must judge from
+    # the cameras (its closes on air come 3.7-4.4 cm short: docs/policy.md). This one advances along
+    # the approach until the palm meets the bar (felt, as through the arm's joint torques) and closes
+    # there, so the cue to close is contact, not a depth seen at 48 px
+    guard_speed_mps = 0.06
+    guard_past_m = 0.05  # at most this past the timed grasp pose (the palm meets the bar ≈ 1.9 cm past it)
+    guard_timeout_s = 1.0  # at the end of the advance with no contact: close there
+    guard_hold_back_m = 0.015  # once felt, the target steps back this from the advancing one (the press ≈ 10-20 N)
 
     def __init__(self, task, wbc, force: bool = True):
         super().__init__(task, wbc, force)
@@ -79,6 +87,9 @@ class DoorOperator(Operator):
         # parked 3 cm off then closes 3 cm off: docs/policy.md); its own RNG, so the world's draws stay
         m = float(task.grasp_scatter_m)
         self.grasp_offset_xy_m = np.random.default_rng(task.p.seed + 7_919).uniform(-m, m, 2) if m > 0 else np.zeros(2)
+        self.guarded = float(task.grasp_guarded) > 0.5
+        self._grasp_back_m = 0.0  # where along the approach the hand holds the bar (< 0: past the timed pose)
+        self._palm = np.array([task.sim.model.geom("palm").id])
 
     def _regrasp(self, t: float) -> None:
         """Labelling: reach the grasp pose again from where the policy's arm is (the label's arm
@@ -144,6 +155,15 @@ class DoorOperator(Operator):
             elif self.labelling and dist < self.near_m and speed < self.label_start_speed_mps:
                 self.goto("pregrasp", t)
             return self.output(sim, s, u, arm_q=HOME_ARM_Q_RAD, gripper=OPEN)
+        if st == "reach" and self.guarded and not self.labelling:
+            back = max(0.12 - self.guard_speed_mps * self.elapsed(t), -self.guard_past_m)
+            pos, quat, _ = self._ee(sim, 0.0, 0.0, back_m=back)
+            t_end = (0.12 + self.guard_past_m) / self.guard_speed_mps + self.guard_timeout_s
+            if touching(sim, self._palm, task.handle_geoms) or self.elapsed(t) > t_end:
+                self._grasp_back_m = back + self.guard_hold_back_m
+                self.goto("close", t)
+            phase = "touch" if sim.ground_truth().contact else "free"
+            return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=OPEN, phase=phase)
         if st in ("pregrasp", "reach"):
             a = (1.0 if self._direct else min(1.0, self.elapsed(t) / 1.2)) if st == "reach" else 0.0
             pos, quat, _ = self._ee(sim, 0.0, 0.0, back_m=0.12 * (1 - a))
@@ -156,15 +176,16 @@ class DoorOperator(Operator):
             return self.output(
                 sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=OPEN, phase="touch" if touch else "free"
             )
+        gb = self._grasp_back_m
         if st == "close":
-            pos, quat, _ = self._ee(sim, 0.0, 0.0)
+            pos, quat, _ = self._ee(sim, 0.0, 0.0, back_m=gb)
             if self.elapsed(t) > 0.8 and (not self.labelling or self._held_frames > 0):
                 self.goto("press", t)
             return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=CLOSED, phase="touch")
         if st == "press":
             a = min(1.0, self.elapsed(t) / 1.0)
             lever = self.press_rad * a
-            pos, quat, _ = self._ee(sim, 0.0, lever)
+            pos, quat, _ = self._ee(sim, 0.0, lever, back_m=gb)
             travel_w = rot_z(0.0) @ np.array([0.0, -np.sin(lever), -np.cos(lever)])  # the bar tip's motion
             force = self.press_force_n * a * (base_pose(sim)[1].T @ travel_w)
             if self.elapsed(t) > 1.3 and not task.latched():
@@ -178,7 +199,7 @@ class DoorOperator(Operator):
         if st == "push":
             door_now = task.door_angle()
             door_cmd = min(door_now + 0.12, self.open_door_rad)
-            pos, quat, normal_b = self._ee(sim, door_cmd, self.press_rad)
+            pos, quat, normal_b = self._ee(sim, door_cmd, self.press_rad, back_m=gb)
             pos = self.within_reach(pos, self.push_reach_m)
             g = task.handle_point_world(self.grasp_along_bar_m, self.press_rad, door_now)
             goal = np.array([min(g[0] - self.standoff_m, task.wall_x + self.doorway_x_m), g[1]])
@@ -209,7 +230,7 @@ class DoorOperator(Operator):
         if st == "release":
             door = task.door_angle()
             back = 0.08 * min(1.0, self.elapsed(t) / 0.6)
-            pos, quat, _ = self._ee(sim, door, 0.0, back_m=back)
+            pos, quat, _ = self._ee(sim, door, 0.0, back_m=gb + back)
             if self.elapsed(t) > 0.7:
                 self.goto("tuck", t)
             return self.output(sim, s, zero, ee_pos_b=pos, ee_quat_b=quat, gripper=OPEN, phase="release")
