@@ -404,6 +404,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             state_drop=tuple(n for n in args.state_drop.split(",") if n),
             memory=tuple(n for n in args.memory.split(",") if n),
             extra_data=tuple(args.extra_data),
+            tasks=tuple(t for t in args.tasks.split(",") if t),
         )
     )
     print(f"checkpoint: {last}")
@@ -662,6 +663,9 @@ def build_parser() -> argparse.ArgumentParser:
         "this episode), gripper_held_age (how long ago it latched, full at 10 s)",
     )
     pt.add_argument("--extra-data", nargs="*", default=[], help="more collect folders (DAgger rounds), same split rule")
+    pt.add_argument(
+        "--tasks", default="", help="comma-separated: train on these tasks' episodes only, e.g. door (default: all)"
+    )
     pt.add_argument("--in-memory", action="store_true", help="frames served from memory (CPU presets; same items)")
     pt.add_argument("--ema-decay", type=float, default=0.0, help="> 0: ship the weights' moving average (e.g. 0.999)")
     pt.add_argument(

@@ -290,3 +290,27 @@ def test_model_image_px_sets_the_resolution_the_vision_tower_sees(policy_dataset
     assert tuple(policy.config.image_resolution) == (32, 32)
     vision = policy.model.paligemma_with_expert.paligemma.model.vision_tower.vision_model
     assert vision.embeddings.num_patches == (32 // 8) ** 2
+
+
+def test_tasks_trains_on_one_task_of_a_mixed_folder(policy_dataset, tmp_path, capsys):
+    # a door policy trained on a folder that also holds wiping: the filter reads each episode's task
+    import shutil
+
+    from fwbc.data.collect import read_manifest, write_manifest
+    from fwbc.policy.data import episodes_of_tasks
+
+    mixed = tmp_path / "mixed"
+    shutil.copytree(policy_dataset, mixed)
+    rows = sorted(read_manifest(mixed), key=lambda r: r["episode"])
+    rows[1]["task"] = "door"  # one episode of another task (the frames stay touch's: only the filter reads it)
+    write_manifest(mixed, rows)
+    assert episodes_of_tasks(mixed, [0, 1, 2], ("door",)) == [1]
+    assert episodes_of_tasks(mixed, [0, 2], ("door",)) == []
+    assert episodes_of_tasks(mixed, [0, 1, 2], ()) == [0, 1, 2]
+    out = tmp_path / "touch_only"
+    args = ["policy", "train", "--data", str(mixed), "--batch", "4", "--force", "none", "--steps", "1", "--in-memory"]
+    assert main([*args, "--out", str(out), "--tasks", "touch"]) == 0
+    state = json.loads((out / "last" / "training_state" / "training_step.json").read_text())
+    assert state["tasks"] == ["touch"]
+    assert main([*args, "--out", str(tmp_path / "none_left"), "--tasks", "wipe"]) == 2  # a clear error
+    assert "no training episodes of task(s) wipe" in capsys.readouterr().err

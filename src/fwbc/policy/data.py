@@ -103,6 +103,15 @@ def _load_episodes(root: Path, episodes: list[int] | None, progress: bool):
     return eps, starts
 
 
+def episodes_of_tasks(data_dir: str | os.PathLike, episodes: list[int], tasks: tuple[str, ...]) -> list[int]:
+    """The LeRobot episode indices among `episodes` whose task is one of `tasks` (all if empty): a
+    policy trained on one task of a mixed folder (`fwbc policy train --tasks door`)."""
+    if not tasks:
+        return list(episodes)
+    rows = sorted(read_manifest(Path(data_dir)), key=lambda r: r["episode"])
+    return [k for k in episodes if rows[k]["task"] in tasks]
+
+
 def memory_by_episode(hf_dataset) -> dict[int, dict[str, np.ndarray]]:
     """fwbc episode → memory feature → its value on each of the episode's frames (by frame index)."""
     hf = hf_dataset.with_format("numpy", columns=["fwbc_episode", "frame_index", "observation.state"])

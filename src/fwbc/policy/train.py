@@ -35,7 +35,7 @@ from tqdm import tqdm
 from fwbc.data.checkpoint import SHIPPED, shipped
 from fwbc.policy.augment import parse_augment
 from fwbc.policy.configuration_pi05_force import PI05ForceConfig, force_keys, small_config, tiny_config
-from fwbc.policy.data import PolicyDataset, split_episodes, train_stats
+from fwbc.policy.data import PolicyDataError, PolicyDataset, episodes_of_tasks, split_episodes, train_stats
 
 ACTION_GROUPS = {"arm": list(range(0, 6)), "gripper": [6], "base": [7, 8, 9]}
 
@@ -58,6 +58,7 @@ class TrainArgs:
     tokenizer: str | None = None  # tokenizer name or folder (default: tiny → bundled, pi05 → PaliGemma's)
     gradient_checkpointing: bool = False  # recompute activations in backward (needed for pi05 on one GPU)
     extra_data: tuple[str, ...] = ()  # more `fwbc collect` folders (e.g. DAgger rounds), each split the same way
+    tasks: tuple[str, ...] = ()  # train on these tasks' episodes only (empty: all), after each folder's split
     state_drop: tuple[str, ...] = ()  # observation.state names hidden from the policy (config.state_drop_dims)
     memory: tuple[str, ...] = ()  # memory features the policy reads (config.memory_features), e.g. gripper_held
     in_memory: bool = False  # serve frames from memory (PolicyDataset(in_memory=True)): CPU presets
@@ -169,6 +170,7 @@ def save_checkpoint(
         "force": args.force,
         "preset": args.preset,
         "data": [str(d) for d in (args.data, *args.extra_data)],
+        "tasks": list(args.tasks),
         "ema_decay": args.ema_decay,
         "ema_updates": ema.updates if ema is not None else 0,
         "augment": args.augment,
@@ -292,6 +294,9 @@ def train(args: TrainArgs) -> Path:
     torch.manual_seed(args.seed)
     probe = PolicyDataset(args.data, 1, progress=args.progress, with_estimated=False)
     train_eps, _ = split_episodes(probe.meta.total_episodes, args.heldout_fraction)
+    train_eps = episodes_of_tasks(args.data, train_eps, args.tasks)  # the held-out split is by index, before it
+    if not train_eps:
+        raise PolicyDataError(f"{args.data}: no training episodes of task(s) {', '.join(args.tasks)}")
     start_step = 0
     ema = None
     if args.resume and last.exists():
@@ -343,6 +348,9 @@ def train(args: TrainArgs) -> Path:
             if p.meta.features != probe.meta.features:
                 raise ValueError(f"{folder}: its features differ from {args.data}'s (another camera size or schema)")
             eps, _ = split_episodes(p.meta.total_episodes, args.heldout_fraction)
+            eps = episodes_of_tasks(folder, eps, args.tasks)
+            if not eps:  # a folder with none of these tasks adds nothing
+                continue
             more.append((p.lerobot.hf_dataset, eps))
         parts.append(
             PolicyDataset(

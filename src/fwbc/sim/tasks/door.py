@@ -70,7 +70,12 @@ class Door(Task):
             0.0, 0, 0, "m", "operator's grasp stop scattered within ± this in x and y (0: its standoff)", (0.0, 0.08)
         ),
         "grasp_guarded": Param(
-            0.0, 0, 0, "", "1: the operator's reach advances until the palm meets the bar, then closes (0: timed)", (0.0, 1.0)
+            0.0,
+            0,
+            0,
+            "",
+            "1: the operator's reach advances until the palm meets the bar, then closes (0: timed)",
+            (0.0, 1.0),
         ),
         **BASE_START_PARAMS,
         "base_y_m": Param(0.0, -0.35, -0.15, "m", "start position of the base along world y", (-1.0, 1.0)),
@@ -81,7 +86,14 @@ class Door(Task):
         self.wall_x = self.draw("wall_x_m")
         self.hinge_xy = np.array([self.wall_x + self.wall_thickness_m * 0.75, 0.45])
         self.closer_k = self.draw("closer_k_nm_per_rad")
-        for name in ("lever_k_nm_per_rad", "backcheck_nms", "handle_height_m", "leaf_mass_kg", "grasp_scatter_m", "grasp_guarded"):
+        for name in (
+            "lever_k_nm_per_rad",
+            "backcheck_nms",
+            "handle_height_m",
+            "leaf_mass_kg",
+            "grasp_scatter_m",
+            "grasp_guarded",
+        ):
             setattr(self, name, self.draw(name))
 
     def world_xml(self) -> str:
