@@ -73,7 +73,7 @@ class Door(Task):
             0.0,
             0,
             0,
-            "",
+            "flag",
             "1: the operator's reach advances until the palm meets the bar, then closes (0: timed)",
             (0.0, 1.0),
         ),
