@@ -89,10 +89,15 @@ def estimated_histories(data_dir: str | os.PathLike, estimator: str | os.PathLik
     return out
 
 
+def _rows_by_lerobot_episode(root: Path) -> list[dict]:
+    """Manifest rows indexed by LeRobot episode: the k-th finished episode in episode order (the export's)."""
+    return sorted(read_manifest(root), key=lambda r: r["episode"])
+
+
 def _load_episodes(root: Path, episodes: list[int] | None, progress: bool):
     """([frames of each selected episode], first item index of each): LeRobot episode k is the k-th
     finished episode in episode order (the export's order)."""
-    rows = sorted(read_manifest(root), key=lambda r: r["episode"])
+    rows = _rows_by_lerobot_episode(root)
     chosen = range(len(rows)) if episodes is None else sorted(episodes)
     eps = []
     for k in tqdm(chosen, desc="frames into memory", unit="episode", disable=not progress):
@@ -108,7 +113,7 @@ def episodes_of_tasks(data_dir: str | os.PathLike, episodes: list[int], tasks: t
     policy trained on one task of a mixed folder (`fwbc policy train --tasks door`)."""
     if not tasks:
         return list(episodes)
-    rows = sorted(read_manifest(Path(data_dir)), key=lambda r: r["episode"])
+    rows = _rows_by_lerobot_episode(Path(data_dir))
     return [k for k in episodes if rows[k]["task"] in tasks]
 
 
