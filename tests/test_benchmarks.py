@@ -127,3 +127,35 @@ def test_door_reach_depth_puts_world_points_in_the_base_frame(monkeypatch):
     yaw90 = np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])  # base facing world +y
     np.testing.assert_allclose(mod.world_to_base_xy([1.0, 3.0, 0.7], [1.0, 2.0, 0.4], yaw90), [1.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(mod.world_to_base_xy([0.0, 2.0, 0.4], [1.0, 2.0, 0.4], yaw90), [0.0, 1.0], atol=1e-12)
+
+
+def test_door_push_stalls_sorts_manipulate_stops_by_what_the_base_did():
+    import importlib.util
+
+    import numpy as np
+
+    spec = importlib.util.spec_from_file_location("door_push_stalls", BENCHMARKS / "door_push_stalls.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    t = np.arange(0.0, 40.0, 1 / 200)
+    wall_x = 1.6
+
+    def stream(manipulate_at_s, end_x_m, cmd_vx, moving):
+        n = len(t)
+        stage = np.where(t >= manipulate_at_s, 3, 2)
+        pos = np.zeros((n, 3))
+        pos[:, 0] = np.linspace(1.0, end_x_m, n)
+        vel = np.zeros((n, 6))
+        vel[:, 0] = 0.1 if moving else 0.0
+        cmd = np.zeros((n, 3))
+        cmd[:, 0] = cmd_vx
+        return {"t_s": t, "stage": stage, "gt_base_pos": pos, "gt_base_vel": vel, "base_cmd_exec": cmd}
+
+    cross_x = wall_x + mod.Door.wall_thickness_m + mod.Door.cross_margin_m
+    through = mod.classify(stream(10.0, cross_x + 0.5, 0.3, True), wall_x, 40.0)
+    assert through["kind"] == "body through, hand off"
+    wedged = mod.classify(stream(10.0, 1.6, 0.13, False), wall_x, 40.0)
+    assert wedged["kind"] == "wedged" and abs(wedged["wedged_s"] - 30.0) < 0.01
+    assert mod.classify(stream(10.0, 1.6, 0.0, False), wall_x, 40.0)["kind"] == "stopped"  # no forward command
+    late = mod.classify(stream(30.0, 1.2, 0.13, True), wall_x, 40.0)
+    assert late["kind"] == "out of time" and late["wedged_s"] == 0.0 and abs(late["manipulate_t_s"] - 30.0) < 1e-9
