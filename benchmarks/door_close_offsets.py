@@ -28,13 +28,18 @@ def read_probe(out_dir: Path) -> dict:
     return rec.get("figures", rec)
 
 
+def trial_stream(out_dir: Path, seed: int) -> dict:
+    """The 200 Hz stream of one probe trial (OUT/seed<SEED>/stream/*.parquet)."""
+    return read_stream(next((out_dir / f"seed{seed}" / "stream").glob("*.parquet")))
+
+
 def first_closes_at_handle(record: dict, out_dir: Path):
     """(trial, its first close within NEAR_HANDLE_CM of the grasp pose, the trial's 200 Hz stream, the
     stream's index at that close) for every trial that closed near the handle."""
     for t in record["trials"]:
         near = [c for c in t["closes"] if c["hand_from_grasp_cm"] < NEAR_HANDLE_CM]
         if near:
-            st = read_stream(next((out_dir / f"seed{t['seed']}" / "stream").glob("*.parquet")))
+            st = trial_stream(out_dir, t["seed"])
             yield t, near[0], st, int(np.searchsorted(st["t_s"], near[0]["t_s"]))
 
 

@@ -18,8 +18,8 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+from door_close_offsets import trial_stream
 
-from fwbc.data.stream import read_stream
 from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.sim.tasks.door import Door
 
@@ -62,7 +62,7 @@ def stalls(out_dir: Path) -> list[dict]:
         rec = json.loads((d / "rollout_ep_000000.json").read_text())
         if rec["stage"] != 3:
             continue
-        st = read_stream(next((d / "stream").glob("*.parquet")))
+        st = trial_stream(out_dir, rec["seed"])
         rows.append({"seed": rec["seed"], **classify(st, rec["task_values"]["wall_x_m"], rec["sim_s"])})
     return rows
 

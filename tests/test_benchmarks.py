@@ -129,14 +129,18 @@ def test_door_reach_depth_puts_world_points_in_the_base_frame(monkeypatch):
     np.testing.assert_allclose(mod.world_to_base_xy([0.0, 2.0, 0.4], [1.0, 2.0, 0.4], yaw90), [0.0, 1.0], atol=1e-12)
 
 
-def test_door_push_stalls_sorts_manipulate_stops_by_what_the_base_did():
+def test_door_push_stalls_sorts_manipulate_stops_by_what_the_base_did(monkeypatch):
     import importlib.util
+    import sys
 
     import numpy as np
 
+    monkeypatch.syspath_prepend(str(BENCHMARKS))  # the script imports door_close_offsets beside it
     spec = importlib.util.spec_from_file_location("door_push_stalls", BENCHMARKS / "door_push_stalls.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    for name in ("door_close_offsets", "door_grasp_probe"):
+        sys.modules.pop(name, None)
     t = np.arange(0.0, 40.0, 1 / 200)
     wall_x = 1.6
 
