@@ -163,3 +163,25 @@ def test_door_push_stalls_sorts_manipulate_stops_by_what_the_base_did(monkeypatc
     assert mod.classify(stream(10.0, 1.6, 0.0, False), wall_x, 40.0)["kind"] == "stopped"  # no forward command
     late = mod.classify(stream(30.0, 1.2, 0.13, True), wall_x, 40.0)
     assert late["kind"] == "out of time" and late["wedged_s"] == 0.0 and abs(late["manipulate_t_s"] - 30.0) < 1e-9
+
+
+def test_wipe_pick_closes_reads_a_close_on_the_eraser_the_latch_and_a_close_on_air():
+    import importlib.util
+
+    import numpy as np
+
+    spec = importlib.util.spec_from_file_location("wipe_pick_closes", BENCHMARKS / "wipe_pick_closes.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    t = np.arange(0.0, 12.0, 1 / 200)
+    finger = np.full(len(t), 0.040)
+    finger[(t >= 5.0) & (t < 5.9)] = 0.0233  # the eraser between the pads for 0.9 s, then open again
+    finger[(t >= 8.0) & (t < 9.0)] = 0.0001  # closed on air: outside the latch's band
+    got = mod.closes({"t_s": t, "stage": np.ones(len(t), int), "gripper_q": finger[:, None]})
+    assert [round(c["t_s"], 2) for c in got["closes"]] == [5.0, 8.0]
+    assert abs(got["closes"][0]["stroke_mm"] - 23.3) < 1e-6 and got["closes"][1]["stroke_mm"] < 1
+    assert abs(got["closes"][0]["closed_s"] - 0.895) < 0.01 and got["final_stage"] == 1
+    # the 15 Hz latch needs 8 frames in the band: it sets ≈ 8/15 s into the hold, not on the air close
+    assert got["latch_t_s"] is not None and 5.4 < got["latch_t_s"] < 5.6
+    never = mod.closes({"t_s": t, "stage": np.ones(len(t), int), "gripper_q": np.where(t > 8, 0.0001, 0.04)})
+    assert never["latch_t_s"] is None and len(never["closes"]) == 1
