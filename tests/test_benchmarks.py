@@ -176,12 +176,17 @@ def test_wipe_pick_closes_reads_a_close_on_the_eraser_the_latch_and_a_close_on_a
     t = np.arange(0.0, 12.0, 1 / 200)
     finger = np.full(len(t), 0.040)
     finger[(t >= 5.0) & (t < 5.9)] = 0.0233  # the eraser between the pads for 0.9 s, then open again
-    finger[(t >= 8.0) & (t < 9.0)] = 0.0001  # closed on air: outside the latch's band
-    got = mod.closes({"t_s": t, "stage": np.ones(len(t), int), "gripper_q": finger[:, None]})
+    finger[(t >= 8.0) & (t < 9.0)] = 0.0001  # closed on air
+    frame_t = np.arange(0.0, 12.0, 1 / 15)
+    frames = {"t_s": frame_t, "gripper_held": (frame_t >= 5.53).astype(float), "chunk_t_ready_s": [4.9, 5.9, 6.9]}
+    got = mod.closes({"t_s": t, "stage": np.ones(len(t), int), "gripper_q": finger[:, None]}, frames)
     assert [round(c["t_s"], 2) for c in got["closes"]] == [5.0, 8.0]
     assert abs(got["closes"][0]["stroke_mm"] - 23.3) < 1e-6 and got["closes"][1]["stroke_mm"] < 1
     assert abs(got["closes"][0]["closed_s"] - 0.895) < 0.01 and got["final_stage"] == 1
-    # the 15 Hz latch needs 8 frames in the band: it sets ≈ 8/15 s into the hold, not on the air close
-    assert got["latch_t_s"] is not None and 5.4 < got["latch_t_s"] < 5.6
-    never = mod.closes({"t_s": t, "stage": np.ones(len(t), int), "gripper_q": np.where(t > 8, 0.0001, 0.04)})
-    assert never["latch_t_s"] is None and len(never["closes"]) == 1
+    # the latch is the first frame the loop logged at 1; the chunk after it is the first ready since
+    assert abs(got["latch_t_s"] - frame_t[frame_t >= 5.53][0]) < 1e-12 and got["first_chunk_after_latch_s"] == 5.9
+    never = mod.closes(
+        {"t_s": t, "stage": np.ones(len(t), int), "gripper_q": np.where(t > 8, 0.0001, 0.04)},
+        {"t_s": frame_t, "gripper_held": np.zeros(len(frame_t))},
+    )
+    assert never["latch_t_s"] is None and never["first_chunk_after_latch_s"] is None and len(never["closes"]) == 1
