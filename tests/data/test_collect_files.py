@@ -61,3 +61,7 @@ def test_gripper_held_age_counts_from_the_latch_and_is_full_after_ten_seconds():
     np.testing.assert_allclose(m["gripper_held_age"][latched + 1], 1 / n_full, rtol=1e-6)
     np.testing.assert_allclose(m["gripper_held_age"][latched + n_full :], 1.0)  # saturates, after release too
     assert np.all(np.diff(m["gripper_held_age"]) >= 0) and m["gripper_held_age"].dtype == np.float32
+    # the 60 s age is the 10 s one scaled while neither is full, and not full when the 10 s one is
+    before_full = slice(None, latched + n_full)
+    np.testing.assert_allclose(m["gripper_held_age60"][before_full], m["gripper_held_age"][before_full] / 6, rtol=1e-5)
+    assert 0.15 < m["gripper_held_age60"][-1] < 0.2  # 11 s after the latch

@@ -125,12 +125,12 @@ def test_state_holds_the_previous_nominal_command_never_the_supported_one():
 def test_the_loops_latch_is_the_datasets_over_the_recorded_frames(tmp_path):
     """The door operator grasps the handle by ≈ 8 s: the loop's latch (recorded with each frame)
     equals the dataset's recomputation from the frames' gripper_q, and it has latched."""
-    from fwbc.data.collect import memory_sequences
+    from fwbc.data.collect import MEMORY_KEYS, memory_sequences
     from fwbc.runtime.episode import run_episode
 
     run_episode("door", 0, 11, tmp_path, cameras=False, max_seconds=10.0)
     with np.load(tmp_path / "frames" / "ep_000000.npz") as fr:
-        loop_memory = {n: fr[n] for n in ("gripper_held", "gripper_held_age")}
+        loop_memory = {n: fr[n] for n in MEMORY_KEYS}
         state = fr["state"]
     for name, seq in memory_sequences(state[:, 6]).items():
         np.testing.assert_allclose(loop_memory[name], seq, rtol=1e-6)  # float32 in the dataset

@@ -84,7 +84,7 @@ class EpisodeSummary:
 
 
 # memory features (`--memory`): name → batch key; each (1,) per frame, in [0, 1]
-MEMORY_KEYS = {n: f"observation.{n}" for n in ("gripper_held", "gripper_held_age")}
+MEMORY_KEYS = {n: f"observation.{n}" for n in ("gripper_held", "gripper_held_age", "gripper_held_age60")}
 MEMORY_KEY = MEMORY_KEYS["gripper_held"]
 # fingers stopped by something between the pads: open is 0.04 m, an empty close ≈ 0; the eraser
 # holds them at 0.023 m, the door handle at 0.010 m (the demonstrations' frames)
@@ -94,6 +94,9 @@ GRIPPER_HELD_FRAMES = 8  # ≈ 0.5 s at 15 Hz; a close or an opening crosses the
 # (stage Pick, 2 cm) 0.6–0.7 s after it and open the gripper to put it back 20–49 s after it, so 10 s
 # tells the two apart with room on both sides
 GRIPPER_HELD_AGE_FULL_S = 10.0
+# the same age full only at 60 s, past the demonstrations' 20–49 s to Place: with the 10 s age a policy
+# that has not wiped by then reads as much "placing" as "wiping" and goes back (docs/policy.md, session 31)
+GRIPPER_HELD_AGE60_FULL_S = 60.0
 
 
 class GripperHeldLatch:
@@ -106,6 +109,8 @@ class GripperHeldLatch:
     - `gripper_held_age`: time since that latch / `GRIPPER_HELD_AGE_FULL_S`, clipped to 1 (0 before).
       Why: with the bit alone, the moment just after the grasp (bit 1, hand at the eraser on the
       table) is the demonstrations' Place, and the policies let go again (docs/policy.md).
+    - `gripper_held_age60`: the same over `GRIPPER_HELD_AGE60_FULL_S` (never full within a wiping
+      demonstration, so it also tells wiping from placing).
     The same class serves the dataset (`memory_sequences`) and the loop (fwbc.runtime.loop)."""
 
     def __init__(self):
@@ -119,8 +124,12 @@ class GripperHeldLatch:
         if self.held:
             self.frames_since += 1
         self.held = self.held or self.run >= GRIPPER_HELD_FRAMES
-        age = min(self.frames_since / (POLICY_HZ * GRIPPER_HELD_AGE_FULL_S), 1.0)
-        return {"gripper_held": float(self.held), "gripper_held_age": age}
+        age_s = self.frames_since / POLICY_HZ
+        return {
+            "gripper_held": float(self.held),
+            "gripper_held_age": min(age_s / GRIPPER_HELD_AGE_FULL_S, 1.0),
+            "gripper_held_age60": min(age_s / GRIPPER_HELD_AGE60_FULL_S, 1.0),
+        }
 
 
 def memory_sequences(gripper_q_m: np.ndarray) -> dict[str, np.ndarray]:

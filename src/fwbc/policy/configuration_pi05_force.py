@@ -69,7 +69,7 @@ class PI05ForceConfig(PI05Config):
     # observation.state dimensions zeroed after normalisation (set from `state_drop` names at training)
     state_drop_dims: list[int] = field(default_factory=list)
     # memory features appended to the normalised state as 2v − 1 (`observation.gripper_held`: has the
-    # gripper held something this episode; `observation.gripper_held_age`: how long ago it latched;
+    # gripper held something this episode; `observation.gripper_held_age{,60}`: how long ago it latched;
     # fwbc.data.collect.GripperHeldLatch), from `--memory`
     memory_features: list[str] = field(default_factory=list)
     # names of the action dimensions grouped for evaluation (set from the dataset by fwbc)

@@ -8,7 +8,7 @@ Frames come from the folder's LeRobotDataset v3 (`DIR/lerobot`, LeRobot's reader
   summarised as [s, Δs], and `histories_at(frame time)` takes the K samples at or before the frame
   (the same batch twin of the runtime buffer). Computed once per folder and estimator and cached in
   `DIR/interaction_est/<estimator>.npz`.
-Each frame also carries the memory features `observation.gripper_held` and `observation.gripper_held_age`
+Each frame also carries the memory features `observation.gripper_held`, `observation.gripper_held_age` and `…_age60`
 (`fwbc.data.collect.GripperHeldLatch` over the episode's frames up to it, the loop's own latch), read by
 policies trained with `--memory`.
 Episodes are split by episode index: the last `heldout_fraction` are held out.

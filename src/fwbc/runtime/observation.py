@@ -3,7 +3,8 @@ by collection (the dataset's frames) and deployment (the policy's inputs), so th
 
 - `policy_state`: `observation.state` (16,), in `STATE_NAMES` order.
 - `GripperHeldLatch` (fwbc.data.collect): the episode memory — `observation.gripper_held` (has the gripper held
-  something yet) and `observation.gripper_held_age` (how long ago it latched), for policies trained with `--memory`.
+  something yet), `observation.gripper_held_age` and `observation.gripper_held_age60` (how long ago it latched, full
+  at 10 and 60 s), for policies trained with `--memory`.
 - the 16-D `action` of a frame: `fwbc.control.action.executed_action` (the operator uses it too).
 - `Cameras`: offscreen renderings of the three cameras at one size.
 - `PolicyObservation` / `policy_batch`: one frame's inputs in the keys and layout of the dataset
