@@ -75,7 +75,7 @@ def main() -> None:
             f"{c['t_s']:.1f} s: {c['stroke_mm']:.1f} mm, closed {c['closed_s']:.1f} s, stage {c['stage_at_open']}"
             for c in row["closes"]
         )
-        latch = f"latch {row['latch_t_s']}, next chunk {row['first_chunk_after_latch_s']}"
+        latch = f"latch {row['latch_t_s']} s, next chunk {row['first_chunk_after_latch_s']} s"
         print(f"{out_dir} (seed {row['seed']}): {latch}, final stage {row['final_stage']} | {said or 'no close'}")
     write_figures(args.json, {"rollouts": rows})
 

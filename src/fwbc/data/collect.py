@@ -97,6 +97,7 @@ GRIPPER_HELD_AGE_FULL_S = 10.0
 # the same age full only at 60 s, past the demonstrations' 20–49 s to Place: with the 10 s age a policy
 # that has not wiped by then reads as much "placing" as "wiping" and goes back (docs/policy.md, session 31)
 GRIPPER_HELD_AGE60_FULL_S = 60.0
+AGE_FULL_S = {"gripper_held_age": GRIPPER_HELD_AGE_FULL_S, "gripper_held_age60": GRIPPER_HELD_AGE60_FULL_S}
 
 
 class GripperHeldLatch:
@@ -125,11 +126,7 @@ class GripperHeldLatch:
             self.frames_since += 1
         self.held = self.held or self.run >= GRIPPER_HELD_FRAMES
         age_s = self.frames_since / POLICY_HZ
-        return {
-            "gripper_held": float(self.held),
-            "gripper_held_age": min(age_s / GRIPPER_HELD_AGE_FULL_S, 1.0),
-            "gripper_held_age60": min(age_s / GRIPPER_HELD_AGE60_FULL_S, 1.0),
-        }
+        return {"gripper_held": float(self.held)} | {n: min(age_s / full, 1.0) for n, full in AGE_FULL_S.items()}
 
 
 def memory_sequences(gripper_q_m: np.ndarray) -> dict[str, np.ndarray]:
