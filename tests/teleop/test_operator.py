@@ -130,6 +130,16 @@ def test_the_wiping_pick_scatter_moves_only_where_the_operator_stops():
     assert 0 < np.abs(offset).max() <= 0.06
 
 
+def test_the_wiping_press_scatter_moves_only_where_the_operator_stops_before_the_board():
+    plain, op_cls, _, wbc, _ = start_task("wipe", 5)
+    scattered, _, _, _, _ = start_task("wipe", 5, task_params=("press_scatter_m=0.07",))
+    world = {k: v for k, v in plain.values.items() if k != "press_scatter_m"}
+    assert world == {k: v for k, v in scattered.values.items() if k != "press_scatter_m"}
+    plain_op, scattered_op = op_cls(plain, wbc), op_cls(scattered, wbc)
+    assert plain_op.press_offset_x_m == 0.0 and not np.any(scattered_op.pick_offset_m)  # the pick stays put
+    assert 0 < abs(scattered_op.press_offset_x_m) <= 0.07
+
+
 def test_the_door_labeller_grasps_where_a_policy_stops_and_follows_the_handle(monkeypatch):
     # the door operator's own approach ends within 1.5 cm below 3 cm/s, which a policy never met: its
     # DAgger labels were "arm home, gripper open" everywhere. As a labeller it starts the grasp 4.5 cm

@@ -57,6 +57,11 @@ class WipeOperator(Operator):
         # from there; its own RNG, so the world's draws stay as they are
         m = float(task.pick_scatter_m)
         self.pick_offset_m = np.random.default_rng(task.p.seed + 7_919).uniform(-m, m, 2) if m > 0 else np.zeros(2)
+        # and of the press from where a policy stands short of (or past) the board: the base stops this
+        # far off its reach along world x (m), the arm presses from there (the policies of docs/policy.md
+        # stood 1–7 cm short with the arm in its carry pose: the operator's labels there said "drive on")
+        m = float(task.press_scatter_m)
+        self.press_offset_x_m = float(np.random.default_rng(task.p.seed + 104_729).uniform(-m, m)) if m > 0 else 0.0
 
     def _raster(self, box) -> list[np.ndarray]:
         y0, y1, z0, z1 = box
@@ -169,7 +174,7 @@ class WipeOperator(Operator):
             box = boxes[self.box_i]
             yc, zc = (box[0] + box[1]) / 2, (box[2] + box[3]) / 2
             pos = base_pose(sim)[0]
-            goal = np.array([contact_x(zc) - self.board_reach_m, yc])
+            goal = np.array([contact_x(zc) - self.board_reach_m + self.press_offset_x_m, yc])
             if pos[1] > 0.3 and pos[0] < goal[0] - 0.05:  # clear of the side table first
                 goal = np.array([pos[0], 0.25])
             u, dist = self.drive_to(sim, goal, 0.0)

@@ -63,6 +63,10 @@ class Wipe(Task):
         "pick_scatter_m": Param(
             0.0, 0, 0, "m", "operator's pick stop scattered within ± this in x and y (0: its standoff)", (0.0, 0.1)
         ),
+        # the same for where its base stops in front of the board before the press (below)
+        "press_scatter_m": Param(
+            0.0, 0, 0, "m", "operator's stop before the board scattered within ± this along x (0: its reach)", (0.0, 0.1)
+        ),
         **BASE_START_PARAMS,
     }
 
@@ -72,7 +76,7 @@ class Wipe(Task):
         self.board_x = self.draw("board_x_m")  # the face at the board's mid height
         self.lean_rad = self.draw("board_lean_rad")
         self.eraser_xy0 = np.array([self.board_x - 0.42 + self.draw("eraser_dx_m"), self.draw("eraser_y_m")])
-        for name in ("eraser_mass_kg", "min_normal_force_n", "max_normal_force_n", "pick_scatter_m"):
+        for name in ("eraser_mass_kg", "min_normal_force_n", "max_normal_force_n", "pick_scatter_m", "press_scatter_m"):
             setattr(self, name, self.draw(name))
         variant = params.variant or "id"
         if variant == "eval":
