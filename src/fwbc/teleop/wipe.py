@@ -55,13 +55,17 @@ class WipeOperator(Operator):
         # demonstrations of the pick from where a policy stops, not only from the standoff (DART-like
         # state coverage): the base stops this far off it (world x, y; m), the arm reaches the eraser
         # from there; its own RNG, so the world's draws stay as they are
-        m = float(task.pick_scatter_m)
-        self.pick_offset_m = np.random.default_rng(task.p.seed + 7_919).uniform(-m, m, 2) if m > 0 else np.zeros(2)
+        self.pick_offset_m = self._scatter(task.p.seed + 7_919, task.pick_scatter_m, 2)
         # and of the press from where a policy stands short of (or past) the board: the base stops this
         # far off its reach along world x (m), the arm presses from there (the policies of docs/policy.md
-        # stood 1–7 cm short with the arm in its carry pose: the operator's labels there said "drive on")
-        m = float(task.press_scatter_m)
-        self.press_offset_x_m = float(np.random.default_rng(task.p.seed + 104_729).uniform(-m, m)) if m > 0 else 0.0
+        # stood 2–8 cm short with the arm in its carry pose: the operator's labels there said "drive on")
+        self.press_offset_x_m = float(self._scatter(task.p.seed + 104_729, task.press_scatter_m, 1)[0])
+
+    @staticmethod
+    def _scatter(seed: int, half_width_m: float, n: int) -> np.ndarray:
+        """n offsets uniform within ± half_width_m from the operator's own RNG; zeros (no draw) at 0."""
+        m = float(half_width_m)
+        return np.random.default_rng(seed).uniform(-m, m, n) if m > 0 else np.zeros(n)
 
     def _raster(self, box) -> list[np.ndarray]:
         y0, y1, z0, z1 = box
