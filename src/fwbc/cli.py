@@ -57,6 +57,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _collect(args: argparse.Namespace) -> int:
+    from fwbc.runtime.actors import DaggerExec
     from fwbc.runtime.collect import collect
 
     if (args.task is None) == (args.mix is None):
@@ -78,6 +79,7 @@ def _collect(args: argparse.Namespace) -> int:
         ray_address=args.ray,
         max_seconds=args.max_seconds,
         inject_noise=args.inject_noise,
+        dagger_exec=DaggerExec(args.n_action_steps, args.noise_scale, args.latency_ms),
     )
     ok = sum(r["success"] for r in rows)
     print(f"{args.out}: {len(rows)} episodes, {ok} reached all five stages")
@@ -485,6 +487,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="a policy drives while the operator labels each frame (DAgger data; docs/policy.md)",
     )
+    c.add_argument("--n-action-steps", type=int, default=None, help="--dagger: actions executed per chunk")
+    c.add_argument(
+        "--noise-scale", type=float, default=None, help="--dagger: flow-matching noise scale, 0 = deterministic"
+    )
+    c.add_argument("--latency-ms", type=float, default=None, help="--dagger: inference latency in sim time")
     c.add_argument("--max-seconds", type=float, default=None, help="cap each episode below its task's time limit")
     c.add_argument(
         "--inject-noise",

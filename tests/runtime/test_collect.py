@@ -313,3 +313,22 @@ def test_dart_demonstration_executes_noise_and_records_the_clean_action(tmp_path
             max_seconds=0.5,
             inject_noise="arm=0.04",
         )
+
+
+def test_a_dagger_round_executes_the_policy_as_told_and_reproduces(tmp_path):
+    # a DAgger round should visit the states the policy visits when validated (chunk length, sampling,
+    # latency in sim time): with all three fixed, the same seed gives the same episode
+    from fwbc.data.stream import read_stream
+    from fwbc.runtime.actors import DaggerExec
+
+    dx = DaggerExec(n_action_steps=3, noise_scale=0.0, latency_ms=70.0)
+    kw = dict(cameras=True, image_px=64, max_seconds=2.0, dagger="tiny_none", dagger_exec=dx)
+    a, b = (read_stream(tmp_path / d / run_episode("door", 0, 11, tmp_path / d, **kw).stream) for d in ("a", "b"))
+    np.testing.assert_array_equal(a["base_cmd_nom"], b["base_cmd_nom"])
+    chunks = {str(x).split(" @ ")[0] for x in a["action_source"] if "chunk" in str(x)}
+    assert len(chunks) >= 9  # a new chunk every 3 frames of the 30 (the checkpoint's own: every 8)
+    with pytest.raises(ValueError, match="dagger"):  # the settings belong to a DAgger round
+        collect(tmp_path / "bad", task="touch", episodes=1, cameras=False, progress=False, dagger_exec=dx)
+    for bad in (dict(n_action_steps=0), dict(noise_scale=float("nan")), dict(latency_ms=-1.0)):
+        with pytest.raises(ValueError, match="must be"):
+            DaggerExec(**bad)

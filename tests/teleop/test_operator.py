@@ -256,3 +256,21 @@ def test_the_door_guarded_reach_closes_where_the_palm_meets_the_bar_and_still_op
     assert rec0.stage == 5 and rec1.stage == 5
     assert f_timed < 5.0 < f_guarded  # the timed hand closes around the bar; the guarded one pressed it first
     assert rec1.stage_times_s[1] > rec0.stage_times_s[1]  # the advance is slower than the timed reach
+
+
+def test_the_wiping_labeller_presses_where_a_policy_stands_short_of_the_board():
+    # the picked policies stood still 2–8 cm short of the operator's stop before the board, labelled
+    # "drive on" (its own press starts within 1.5 cm); as a labeller it presses from there
+    task, op_cls, sim, wbc, s = start_task("wipe", 1)
+    own, labeller = op_cls(task, wbc), op_cls(task, wbc)
+    labeller.labelling = True
+    y0, y1, z0, z1 = task.stain_boxes()[0]
+    inset = task.eraser_half_m[0] - own.grasp_offset_m
+    stop_x = task.nominal_board_x_m - inset - own.board_reach_m
+    for short_m, want in ((0.05, "press"), (0.15, "to_board")):  # within label_press_m, and beyond it
+        s = sim.reset(seed=1, base_xy_yaw=(stop_x - short_m, (y0 + y1) / 2 + 0.04, 0.0))
+        task.setup(sim)
+        for op in (own, labeller):
+            op.goto("to_board", 0.0)
+            op.act(0.1, s, sim)
+        assert (own.state, labeller.state) == ("to_board", want), short_m

@@ -495,6 +495,29 @@ class PolicyActor:
         return TickCommand(cmd, cmd.base_vel_cmd.copy(), "policy", np.zeros(3), source)
 
 
+@dataclass(frozen=True)
+class DaggerExec:
+    """How the policy of a DAgger round executes (`fwbc collect --dagger` with `--n-action-steps`,
+    `--noise-scale`, `--latency-ms`): the round should visit the states the policy visits when it is
+    validated with the same settings. None: the checkpoint's own (latency: each query's wall time)."""
+
+    n_action_steps: int | None = None
+    noise_scale: float | None = None
+    latency_ms: float | None = None
+
+    def __post_init__(self):
+        if self.n_action_steps is not None and self.n_action_steps < 1:
+            raise ValueError(f"--n-action-steps must be ≥ 1, got {self.n_action_steps}")
+        for name in ("noise_scale", "latency_ms"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"--{name.replace('_', '-')} must be a number ≥ 0, got {v}")
+
+    @property
+    def active(self) -> bool:
+        return any(v is not None for v in (self.n_action_steps, self.noise_scale, self.latency_ms))
+
+
 class DAggerActor:
     """DAgger's data collection: the policy drives, the scripted operator runs alongside on the
     same states (its state machine advancing on the world it sees) and labels every 15 Hz frame.

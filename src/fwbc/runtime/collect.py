@@ -21,7 +21,7 @@ from fwbc.data.collect import (
     write_manifest,
 )
 from fwbc.data.pool import map_unordered
-from fwbc.runtime.actors import NoiseInjection
+from fwbc.runtime.actors import DaggerExec, NoiseInjection
 from fwbc.runtime.episode import run_episode
 from fwbc.runtime.tasks import TASKS
 
@@ -86,6 +86,7 @@ def collect(
     ray_address: str | None = None,
     max_seconds: float | None = None,
     inject_noise: str = "",
+    dagger_exec: DaggerExec | None = None,
 ) -> list[dict]:
     """Run the plan's missing episodes (in `workers` processes when > 1, or as Ray tasks with
     `ray_address`: a cluster address, or "local"; OUT must then be a folder every node sees) and export the LeRobot
@@ -94,12 +95,15 @@ def collect(
     file for file, whatever the number of workers. `max_seconds` caps each episode below its task's
     time limit (DAgger rounds: a policy that stalls would otherwise fill the round with one state).
     `inject_noise` (a `NoiseInjection` spec): DART demonstrations, the operator's executed command
-    perturbed and its clean action recorded."""
+    perturbed and its clean action recorded. `dagger_exec`: how the DAgger policy executes."""
     if max_seconds is not None and not max_seconds > 0:
         raise ValueError(f"--max-seconds must be > 0, got {max_seconds}")
     if workers < 1:
         raise ValueError(f"--workers must be ≥ 1, got {workers}")
     noise = NoiseInjection.parse(inject_noise)  # a bad spec fails before any work
+    dagger_exec = dagger_exec or DaggerExec()
+    if dagger_exec.active and not dagger:
+        raise ValueError("--n-action-steps, --noise-scale and --latency-ms set how a --dagger policy executes")
     if noise.active and dagger:
         raise ValueError("--inject-noise perturbs the operator's own demonstrations; with --dagger the policy drives")
     out = Path(out_dir)
@@ -119,12 +123,13 @@ def collect(
         "dagger": str(dagger or ""),
         "max_seconds": max_seconds,
         "inject_noise": noise.spec() if noise.active else "",
+        "dagger_exec": asdict(dagger_exec) if dagger_exec.active else None,
     }
     meta_path = out / "collect.json"
     if resume and meta_path.exists():
         old = json.loads(meta_path.read_text())
         # keys older folders do not have
-        defaults = {"task_params": [], "dagger": "", "max_seconds": None, "inject_noise": ""}
+        defaults = {"task_params": [], "dagger": "", "max_seconds": None, "inject_noise": "", "dagger_exec": None}
         if {k: old.get(k, defaults.get(k)) for k in meta} != meta:
             raise ValueError(f"{out}: --resume with different settings than the first run: {old} vs {meta}")
     out.mkdir(parents=True, exist_ok=True)
@@ -133,7 +138,20 @@ def collect(
         stray.unlink()
     have = {row["episode"] for row in done}
     todo = [
-        (ep, name, ep_seed, out, cameras, image_px, variant, tuple(task_params), dagger, max_seconds, noise)
+        (
+            ep,
+            name,
+            ep_seed,
+            out,
+            cameras,
+            image_px,
+            variant,
+            tuple(task_params),
+            dagger,
+            max_seconds,
+            noise,
+            dagger_exec,
+        )
         for ep, name, ep_seed in plan
         if ep not in have
     ]
@@ -167,7 +185,7 @@ def collect(
 
 
 def _one_episode(job) -> EpisodeSummary:
-    ep, name, ep_seed, out, cameras, image_px, variant, task_params, dagger, max_seconds, noise = job
+    ep, name, ep_seed, out, cameras, image_px, variant, task_params, dagger, max_seconds, noise, dagger_exec = job
     return run_episode(
         name,
         ep,
@@ -180,4 +198,5 @@ def _one_episode(job) -> EpisodeSummary:
         dagger=dagger,
         max_seconds=max_seconds,
         noise=noise if noise.active else None,
+        dagger_exec=dagger_exec,
     )

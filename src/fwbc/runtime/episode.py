@@ -17,6 +17,7 @@ from fwbc.runtime.actors import (
     ENSEMBLE_SEP,
     CheckpointEnsemble,
     DAggerActor,
+    DaggerExec,
     LocalPolicy,
     NoiseInjection,
     NoisyOperatorActor,
@@ -82,6 +83,7 @@ def run_episode(
     dagger=None,
     max_seconds: float | None = None,
     noise: NoiseInjection | None = None,
+    dagger_exec: DaggerExec | None = None,
 ) -> EpisodeSummary:
     """One scripted-operator episode, written as `stream/ep_N.parquet` + `frames/ep_N.npz`.
     With an `estimator` its live estimate is logged too (stream `tau_ext_hat`, frames
@@ -91,7 +93,8 @@ def run_episode(
     `compensation` is the demonstrator's `support` (collection), `off`, or the shipped chain (`on`);
     `wbc_config` e.g. the odometry-hold WBC. `replay` (F, 16): execute these actions instead of the
     operator (the same seed reproduces the recorded episode). `dagger`: a policy (checkpoint, shipped
-    name or an `infer` callable with a `spec`) drives while the operator labels (`DAggerActor`).
+    name or an `infer` callable with a `spec`) drives while the operator labels (`DAggerActor`), executed
+    as `dagger_exec` says (default: the checkpoint's chunk length and sampling, measured latency).
     `noise`: DART — the operator's executed command carries this noise, its clean action is recorded
     (`NoisyOperatorActor`)."""
     task, op_cls, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config, task_params)
@@ -118,7 +121,10 @@ def run_episode(
     if replay is not None:
         actor = ReplayActor(replay, wbc, replay_ticks)
     elif dagger is not None:
-        infer = make_policy(dagger, seed) if isinstance(dagger, (str, os.PathLike)) else dagger
+        dx = dagger_exec or DaggerExec()
+        infer = (
+            make_policy(dagger, seed, noise_scale=dx.noise_scale) if isinstance(dagger, (str, os.PathLike)) else dagger
+        )
         if not cameras or infer.spec.image_px != image_px:
             raise ValueError(f"--dagger: the policy reads {infer.spec.image_px} px cameras; collect with --image-px so")
         if estimator is None and infer.spec.force_source == "estimated":
@@ -127,7 +133,11 @@ def run_episode(
             estimator = HSRForce.load(shipped("hsr_force"))
         stroke = sim.cfg.figures.arm.finger_stroke_m
         op.labelling = True
-        actor = DAggerActor(PolicyActor(infer, infer.spec, wbc, stroke), OperatorActor(op, sim, wbc))
+        latency_s = None if dx.latency_ms is None else dx.latency_ms / 1e3
+        policy_actor = PolicyActor(
+            infer, infer.spec, wbc, stroke, latency_s=latency_s, n_action_steps=dx.n_action_steps
+        )
+        actor = DAggerActor(policy_actor, OperatorActor(op, sim, wbc))
         actor.reset(hold_action(s, wbc, stroke))
     elif noise is not None and noise.active:
         if getattr(op, "rate", "frame") == "tick":
