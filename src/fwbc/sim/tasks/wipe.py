@@ -65,7 +65,12 @@ class Wipe(Task):
         ),
         # the same for where its base stops in front of the board before the press (below)
         "press_scatter_m": Param(
-            0.0, 0, 0, "m", "operator's stop before the board scattered within ± this along x (0: its reach)", (0.0, 0.1)
+            0.0,
+            0,
+            0,
+            "m",
+            "operator's stop before the board scattered within ± this along x (0: its reach)",
+            (0.0, 0.1),
         ),
         **BASE_START_PARAMS,
     }
