@@ -498,8 +498,8 @@ def build_parser() -> argparse.ArgumentParser:
         default="",
         metavar="SPEC",
         help="DART demonstrations: noise on the operator's executed command, its clean action recorded, "
-        "e.g. arm=0.04,base=0.05,yaw=0.1[,tau=0.5,block=1,duty=0.5,close=P] (close: early gripper closes; "
-        "docs/policy.md)",
+        "e.g. arm=0.04,base=0.05,yaw=0.1[,tau=0.5,block=1,duty=0.5,close=P,press=N] (close: early gripper "
+        "closes; press: s.d. in N of an extra force intent while the operator presses; docs/policy.md)",
     )
     _task_param_arg(c)
     c.set_defaults(func=_collect)

@@ -263,6 +263,41 @@ def test_dart_early_close_closes_the_executed_gripper_and_keeps_the_open_label(t
     assert np.mean(finger[sel][10:] < 0.002) > 0.9
 
 
+def test_dart_press_noise_acts_only_while_the_operator_presses_and_its_feel_corrects_it(tmp_path):
+    # the extra force intent is executed as a virtual target while the operator presses, never
+    # otherwise; the operator's own feel then holds the board's force near its 18 N, with a wider spread
+    from fwbc.data.collect import load_frames
+    from fwbc.runtime.actors import NoiseInjection
+
+    noise = NoiseInjection.parse("press=50,duty=1")
+    assert noise.active and NoiseInjection.parse(noise.spec()) == noise and "press=50" in noise.spec()
+    kw = dict(cameras=False, max_seconds=30.0)
+    plain = read_stream(tmp_path / "op" / run_episode("wipe", 0, 990, tmp_path / "op", **kw).stream)
+    r = run_episode("wipe", 0, 990, tmp_path / "pn", noise=noise, **kw)
+    noisy, fr = read_stream(tmp_path / "pn" / r.stream), load_frames(tmp_path / "pn" / r.frames)
+    end = np.minimum(fr["tick"][1:] - 1, len(noisy["t_s"]) - 1)  # the last tick of each frame: its action is reached
+    intent = np.linalg.norm(np.asarray(noisy["force_intent"]), axis=1)
+    # a frame's target carries the offset only if the operator pressed when it was set and when it ended
+    pressed = (intent[fr["tick"][:-1]] > 1.0) & (intent[end] > 1.0)
+    idle = (intent[fr["tick"][:-1]] <= 1.0) & (intent[end] <= 1.0)
+    arm_off = np.abs(np.asarray(noisy["arm_q_des"])[end] - fr["action"][:-1, 0:6]).max(axis=1)
+    assert pressed.sum() > 60 and idle.sum() > 200
+    # not pressing, the executed target differs from the label only by the frame's unfinished
+    # interpolation (13.3 ticks per frame); pressing, by the extra force intent's Kp⁻¹Jᵀf
+    assert np.median(arm_off[pressed][10:]) > 3 * np.median(arm_off[idle])
+    pressing = [np.linalg.norm(np.asarray(st["force_intent"]), axis=1) > 1.0 for st in (plain, noisy)]
+    # the free motion is the operator's own (no labelling rules without free-motion noise): same path to the press
+    first = int(np.argmax(pressing[0]))
+    assert first > 0 and int(np.argmax(pressing[1])) == first
+    np.testing.assert_array_equal(np.asarray(plain["arm_q_des"])[:first], np.asarray(noisy["arm_q_des"])[:first])
+    fn = [np.linalg.norm(np.asarray(st["gt_wrench_ee"])[p, :3], axis=1) for st, p in zip((plain, noisy), pressing)]
+    assert 12 < np.median(fn[1]) < 24  # the feel still holds the operator's force
+    assert fn[1].std() > 1.5 * fn[0].std() and np.mean(fn[1] > 35) > np.mean(fn[0] > 35)
+    with pytest.raises(ValueError, match="s.d.s"):
+        NoiseInjection.parse("press=-1")
+    assert "press" not in NoiseInjection.parse("arm=0.04").spec()
+
+
 def test_dart_demonstration_executes_noise_and_records_the_clean_action(tmp_path):
     from fwbc.data.collect import load_frames
     from fwbc.runtime.actors import NoiseInjection

@@ -134,7 +134,13 @@ class NoiseInjection:
     target 0) for its length — an early close, so that the data hold a gripper closed on air and the
     operator's open label from there (the learned door policies close next to the bar and never reopen:
     docs/policy.md); 0 by default, and then no random number is drawn for it (earlier DART folders
-    stay reproducible)."""
+    stay reproducible). `press_n`: the s.d. (N) of an extra force intent along the operator's own
+    force intent, executed as its virtual target (Kp⁻¹Jᵀf, as the operator's force) in the blocks
+    that are on, only while the operator presses (|f| > 1 N): the hand then presses harder or softer
+    than the operator means, and the operator's feel corrects its own depth from there, so the data
+    hold the corrections from the over- and under-pressing that the learned wiping policies show
+    (presses of 35–151 N where the operator holds 18 N: docs/policy.md). Its own OU process, drawn
+    only when asked for, as `close`."""
 
     arm_rad: float = 0.0
     base_mps: float = 0.0
@@ -143,6 +149,7 @@ class NoiseInjection:
     block_s: float = 1.0
     duty: float = 0.5
     close_p: float = 0.0
+    press_n: float = 0.0
 
     FIELDS = {  # spec name → field
         "arm": "arm_rad",
@@ -152,6 +159,7 @@ class NoiseInjection:
         "block": "block_s",
         "duty": "duty",
         "close": "close_p",
+        "press": "press_n",
     }
 
     @classmethod
@@ -166,7 +174,7 @@ class NoiseInjection:
         out = cls(**kw)
         if not all(math.isfinite(v) for v in kw.values()):
             raise ValueError(f"--inject-noise: values must be finite, got {spec!r}")
-        if min(out.arm_rad, out.base_mps, out.yaw_rps) < 0 or not (out.tau_s > 0 and out.block_s > 0):
+        if min(out.arm_rad, out.base_mps, out.yaw_rps, out.press_n) < 0 or not (out.tau_s > 0 and out.block_s > 0):
             raise ValueError(f"--inject-noise: s.d.s must be ≥ 0 and tau, block > 0, got {spec!r}")
         if not (0 <= out.duty <= 1 and 0 <= out.close_p <= 1):
             raise ValueError(f"--inject-noise: duty and close must be in [0, 1], got {out.duty}, {out.close_p}")
@@ -174,11 +182,18 @@ class NoiseInjection:
 
     @property
     def active(self) -> bool:
+        return self.duty > 0 and max(self.arm_rad, self.base_mps, self.yaw_rps, self.close_p, self.press_n) > 0
+
+    @property
+    def perturbs_free_motion(self) -> bool:
+        """Noise off the operator's free-motion path (arm, base, yaw, early closes), not only in its press."""
         return self.duty > 0 and max(self.arm_rad, self.base_mps, self.yaw_rps, self.close_p) > 0
 
     def spec(self) -> str:
-        """The settings as `parse` reads them; `close` only when set (earlier folders' specs unchanged)."""
-        items = [(k, v) for k, v in self.FIELDS.items() if k != "close" or self.close_p > 0]
+        """The settings as `parse` reads them; `close` and `press` only when set (earlier folders' specs
+        unchanged)."""
+        optional = {"close": self.close_p, "press": self.press_n}
+        items = [(k, v) for k, v in self.FIELDS.items() if optional.get(k, 1.0) > 0]
         return ",".join(f"{k}={getattr(self, v):g}" for k, v in items)
 
 
@@ -194,6 +209,19 @@ class NoisyOperatorActor(OperatorActor):
         self.decay = math.exp(-1.0 / (POLICY_HZ * noise.tau_s))
         self.ou = np.zeros(N_ACTION)
         self.gate, self.block_end_s, self.block_on, self.block_closes = 0.0, -1.0, False, False
+        self.press_ou, self.press_gate = 0.0, 0.0
+        self.kp = np.asarray(operator.kp, float) if noise.press_n > 0 else None
+
+    def _press_offset(self, arm_target: np.ndarray, force_b: np.ndarray) -> np.ndarray:
+        """This frame's joint-target offset (rad) for the extra force intent (`NoiseInjection.press_n`)."""
+        self.press_ou = self.decay * self.press_ou + math.sqrt(1 - self.decay**2) * float(self.rng.standard_normal())
+        f_norm = float(np.linalg.norm(force_b))
+        pressing = f_norm > 1.0
+        self.press_gate += float(np.clip((1.0 if pressing and self.block_on else 0.0) - self.press_gate, -1 / 3, 1 / 3))
+        extra_n = self.press_gate * self.noise.press_n * self.press_ou
+        if not pressing or extra_n == 0.0:
+            return np.zeros(6)
+        return self.wbc.ee_force_to_torque(arm_target, force_b / f_norm * extra_n) / self.kp
 
     def _noise(self, t_s: float, free: bool) -> np.ndarray:
         """This frame's offset: the OU state times a gate that ramps over 3 frames (no step in the target)."""
@@ -211,6 +239,7 @@ class NoisyOperatorActor(OperatorActor):
         self._start(k, s)
         if k == 0:
             self.ou[:], self.gate, self.block_end_s = 0.0, 0.0, -1.0
+            self.press_ou, self.press_gate = 0.0, 0.0
         if obs is None:
             return self._command(t_s, None, self.phase, self.force, "operator+noise")
         out = self.op.act(s.t_s, s, self.sim)
@@ -220,6 +249,9 @@ class NoisyOperatorActor(OperatorActor):
         executed = clean.astype(np.float64) + self._noise(t_s, free)
         if free and self.block_closes:
             executed[GRIPPER_TARGET] = 0.0  # an early close; the label keeps the operator's own gripper
+        if self.kp is not None:
+            lo, hi = self.wbc.arm_q_limits
+            executed[ARM_DIMS] = np.clip(executed[ARM_DIMS] + self._press_offset(executed[ARM_DIMS], self.force), lo, hi)
         run = self._command(t_s, executed, self.phase, self.force, "operator+noise")
         run.action = clean  # recorded: the clean label
         return run

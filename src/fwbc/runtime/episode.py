@@ -142,7 +142,9 @@ def run_episode(
     elif noise is not None and noise.active:
         if getattr(op, "rate", "frame") == "tick":
             raise ValueError(f"--inject-noise: {task_name} is a scripted recording, not a demonstration")
-        op.labelling = True  # it must recover from where the noise put the robot (close on the measured hand, regrasp)
+        # it must recover from where the noise put the robot (close on the measured hand, regrasp); a press
+        # noise alone leaves the free motion on the operator's own path, and its feel is the recovery
+        op.labelling = noise.perturbs_free_motion
         actor = NoisyOperatorActor(op, sim, wbc, noise, [seed, episode, 0xDA27])
     else:
         actor = operator_actor(op, sim, wbc)
