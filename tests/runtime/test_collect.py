@@ -290,7 +290,8 @@ def test_dart_press_noise_acts_only_while_the_operator_presses_and_its_feel_corr
     first = int(np.argmax(pressing[0]))
     assert first > 0 and int(np.argmax(pressing[1])) == first
     np.testing.assert_array_equal(np.asarray(plain["arm_q_des"])[:first], np.asarray(noisy["arm_q_des"])[:first])
-    fn = [np.linalg.norm(np.asarray(st["gt_wrench_ee"])[p, :3], axis=1) for st, p in zip((plain, noisy), pressing)]
+    wrenches = (np.asarray(st["gt_wrench_ee"]) for st in (plain, noisy))
+    fn = [np.linalg.norm(w[p, :3], axis=1) for w, p in zip(wrenches, pressing, strict=True)]
     assert 12 < np.median(fn[1]) < 24  # the feel still holds the operator's force
     assert fn[1].std() > 1.5 * fn[0].std() and np.mean(fn[1] > 35) > np.mean(fn[0] > 35)
     with pytest.raises(ValueError, match="s.d.s"):

@@ -251,7 +251,8 @@ class NoisyOperatorActor(OperatorActor):
             executed[GRIPPER_TARGET] = 0.0  # an early close; the label keeps the operator's own gripper
         if self.kp is not None:
             lo, hi = self.wbc.arm_q_limits
-            executed[ARM_DIMS] = np.clip(executed[ARM_DIMS] + self._press_offset(executed[ARM_DIMS], self.force), lo, hi)
+            extra = self._press_offset(executed[ARM_DIMS], self.force)
+            executed[ARM_DIMS] = np.clip(executed[ARM_DIMS] + extra, lo, hi)
         run = self._command(t_s, executed, self.phase, self.force, "operator+noise")
         run.action = clean  # recorded: the clean label
         return run
