@@ -13,6 +13,7 @@ from fwbc.sim.config import PROFILES
 
 TE_HELP = "ACT's temporal ensembling with decay M (a chunk every frame; ACT uses 0.01)"
 ARM_SPEED_HELP = "cap each executed arm joint target's speed at RAD_S (a chunk switch becomes a ramp)"
+HANDOVER_HELP = "the scripted operator drives until K stages are done, then the policy (a sub-skill evaluation)"
 
 
 def _record(args: argparse.Namespace) -> int:
@@ -114,6 +115,7 @@ def _rollout(args: argparse.Namespace) -> int:
         faults=args.fault,
         noise_scale=args.noise_scale,
         task_params=_task_params(args),
+        handover_stage=args.handover_stage,
     )
     keys = (
         "task",
@@ -218,6 +220,7 @@ def _bench_success(args: argparse.Namespace) -> int:
             "temporal_ensemble": args.temporal_ensemble,
             "latency_ms": args.latency_ms,
             "arm_speed_limit_rps": args.arm_speed_limit,
+            "handover_stage": args.handover_stage,
         },
         progress=not args.quiet,
     )
@@ -521,6 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--rtc", action="store_true", help="real-time chunking (LeRobot's RTC guidance)")
     ro.add_argument("--temporal-ensemble", type=float, default=None, metavar="M", help=TE_HELP)
     ro.add_argument("--arm-speed-limit", type=float, default=None, metavar="RAD_S", help=ARM_SPEED_HELP)
+    ro.add_argument("--handover-stage", type=int, default=None, metavar="K", help=HANDOVER_HELP)
     ro.add_argument("--api-key-file", default=None, help="API key for a ws:// policy server")
     ro.add_argument("--fault", default="", help="inject faults, e.g. torque_dropout,policy_stall_200 (docs/runtime.md)")
     ro.add_argument(
@@ -576,6 +580,7 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument(
         "--arm-speed-limit", type=float, default=None, metavar="RAD_S", help=ARM_SPEED_HELP + ", every policy row"
     )
+    bs.add_argument("--handover-stage", type=int, default=None, metavar="K", help=HANDOVER_HELP + ", every policy row")
     bs.add_argument(
         "--latency-ms",
         type=float,

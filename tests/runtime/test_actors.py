@@ -207,3 +207,24 @@ def test_ensemble_of_one_checkpoint_twice_drives_as_that_checkpoint(tmp_path):
         make_policy("tiny_estimated&tiny_none")
     with pytest.raises(ValueError, match="--rtc"):
         make_policy("tiny_estimated&tiny_estimated", rtc=True)
+
+
+def test_a_handover_rollout_is_the_operator_s_episode_until_the_stage_then_the_policy_s(tmp_path):
+    # a sub-skill evaluation: up to the handover the robot is exactly where the demonstrator takes it
+    from fwbc.data.stream import read_stream
+    from fwbc.runtime.actors import HandoverActor
+    from fwbc.runtime.episode import rollout, run_episode
+
+    r = rollout("tiny_estimated", "wipe", 33003, tmp_path / "ho", handover_stage=2, max_seconds=8.0, latency_ms=70.0)
+    assert r["handover_stage"] == 2 and r["stage"] >= 2
+    pick_s = r["stage_times_s"][1]
+    assert pick_s <= r["handover_s"] < pick_s + 0.1  # the next 15 Hz frame after the pick
+    op = run_episode("wipe", 0, 33003, tmp_path / "op", cameras=False, compensation="off", max_seconds=8.0)
+    ho, demo = read_stream(r["stream"]), read_stream(tmp_path / "op" / op.stream)
+    k = int(round(r["handover_s"] * 200))
+    np.testing.assert_array_equal(np.asarray(ho["arm_q_des"])[:k], np.asarray(demo["arm_q_des"])[:k])
+    src = np.asarray(ho["action_source"])
+    assert all(s.startswith("operator") for s in src[:k])
+    assert all(s.startswith(("chunk", "hold")) for s in src[k:]) and any(s.startswith("chunk") for s in src[k:])
+    with pytest.raises(ValueError, match="handover stage"):
+        HandoverActor(None, None, 5)

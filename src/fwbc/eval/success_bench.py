@@ -40,8 +40,17 @@ from fwbc.sim.tasks.base import N_STAGES
 
 # force source → the policy checkpoint (shipped name or folder) used for it; a list: training-run replicates
 POLICIES: dict[str, str | list[str]] = {"none": "tiny_none", "estimated": "tiny_estimated", "gt": "tiny_gt"}
-# the policy's execution settings a bench may fix for every policy variant (rollout's keywords)
-INFERENCE_SETTINGS = ("n_action_steps", "noise_scale", "rtc", "temporal_ensemble", "latency_ms", "arm_speed_limit_rps")
+# the policy's execution settings a bench may fix for every policy variant (rollout's keywords), and
+# the operator handover of a sub-skill evaluation (`handover_stage`: the operator drives K stages first)
+INFERENCE_SETTINGS = (
+    "n_action_steps",
+    "noise_scale",
+    "rtc",
+    "temporal_ensemble",
+    "latency_ms",
+    "arm_speed_limit_rps",
+    "handover_stage",
+)
 HOLD_KI_PER_S = 4.0  # the odometry hold's integral gain (the operator bench's `hold` row)
 
 VARIANTS: dict[str, dict] = {
@@ -180,6 +189,7 @@ def run_trial(
         "metrics": r["metrics"],
         "task_values": r["task_values"],
         "query": r["query"],
+        **({"handover_s": r["handover_s"]} if "handover_s" in r else {}),
     }
 
 

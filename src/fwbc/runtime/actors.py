@@ -585,6 +585,47 @@ class DAggerActor:
         )
 
 
+class HandoverActor:
+    """A sub-skill evaluation: the scripted operator drives (its own actions, executed as in a
+    demonstration) until the task has completed `stage` stages (`stage_of()`, set by the caller to
+    the loop's stage count), and from the next 15 Hz frame on the policy drives from where the
+    operator left the robot (its executor starts holding the operator's current command). The
+    loop's observation history, force tokens and memory features run throughout, so at the handover
+    the policy sees what it would have seen had it driven; what it is scored on is the stages after
+    `stage`. Before the handover the robot is on the demonstrations' path, so the stages the policy
+    could not reach on its own (e.g. the wiping press after a pick) are measured on every trial."""
+
+    needs_observation = True
+    done = False
+
+    def __init__(self, operator: OperatorActor, policy: PolicyActor, stage: int):
+        if not 1 <= int(stage) <= 4:
+            raise ValueError(f"handover stage must be 1–4 (stages completed by the operator), got {stage}")
+        self.operator, self.policy, self.stage = operator, policy, int(stage)
+        self.stage_of: Callable[[], int] = lambda: 0
+        self.handover_s: float | None = None
+
+    @property
+    def queries(self) -> list[dict]:
+        return self.policy.queries
+
+    @property
+    def exec(self) -> ChunkExecutor:
+        return self.policy.exec
+
+    def reset(self, hold: np.ndarray) -> None:
+        self.policy.reset(hold)
+        self.handover_s = None
+
+    def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
+        if self.handover_s is None and k > 0 and obs is not None and self.stage_of() >= self.stage:
+            self.handover_s = t_s
+            self.policy.reset(self.operator.frames.current(t_s))
+        if self.handover_s is None:
+            return self.operator.tick(k, t_s, s, obs)
+        return self.policy.tick(k, t_s, s, obs)
+
+
 class ExternalActor:
     """Actions handed in from outside (the Gymnasium env), executed like the operator's
     (`FrameActions`: one action per 15 Hz frame, reached by the end of the frame)."""

@@ -18,6 +18,7 @@ from fwbc.runtime.actors import (
     CheckpointEnsemble,
     DAggerActor,
     DaggerExec,
+    HandoverActor,
     LocalPolicy,
     NoiseInjection,
     NoisyOperatorActor,
@@ -298,6 +299,7 @@ def rollout(
     task_params=(),
     estimator_factory=None,
     arm_speed_limit_rps: float | None = None,
+    handover_stage: int | None = None,
 ) -> dict:
     """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
     estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
@@ -312,7 +314,7 @@ def rollout(
     infer = infer or make_policy(policy, seed, rtc=rtc, api_key=api_key, noise_scale=noise_scale)
     policy_step = getattr(infer, "checkpoint_step", None)  # read before a fault wrapper hides it
     spec = infer.spec
-    task, _, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config, task_params)
+    task, op_cls, sim, wbc, s = start_task(task_name, seed, episode, variant, config, wbc_config, task_params)
     chain = CompensationChain.shipped() if compensation != "off" else None
     if estimator_factory is not None:
         est = estimator_factory(sim)
@@ -340,6 +342,8 @@ def rollout(
         temporal_ensemble=temporal_ensemble,
         arm_speed_limit_rps=arm_speed_limit_rps,
     )
+    if handover_stage is not None:
+        actor = HandoverActor(OperatorActor(op_cls(task, wbc), sim, wbc), actor, handover_stage)
     actor.reset(hold_action(s, wbc, sim.cfg.figures.arm.finger_stroke_m))
     loop = ControlLoop(
         robot,
@@ -357,6 +361,8 @@ def rollout(
         profile=profile,
     )
     loop.reset(s)
+    if handover_stage is not None:
+        actor.stage_of = lambda: loop.tracker.completed
     try:
         res: LoopResult = loop.run(int(math.ceil(seconds * sim.control_hz)), progress=progress, desc=task_name)
     finally:
@@ -371,6 +377,7 @@ def rollout(
         "rtc": bool(getattr(infer, "rtc", False)),
         "temporal_ensemble": temporal_ensemble,
         "arm_speed_limit_rps": arm_speed_limit_rps,
+        **({"handover_stage": handover_stage, "handover_s": actor.handover_s} if handover_stage is not None else {}),
         "stage": res.stage,
         "stage_names": list(task.stage_names[: res.stage]),
         "stage_times_s": [round(t, 3) for t in res.stage_times_s],
