@@ -17,7 +17,9 @@ import numpy as np
 
 from fwbc.data.collect import read_manifest
 from fwbc.data.stream import read_stream
+from fwbc.estimation.replay import estimate_stream
 from fwbc.eval.report import add_json_arg, write_figures
+from fwbc.runtime.actors import PRESSING_N
 
 WINDOW_N = (8.0, 35.0)  # the wiping task's cleaning window (docs/tasks.md)
 BANDS_N = (0.0, 8.0, 35.0, 60.0, np.inf)  # below, inside and above the window, far above
@@ -30,12 +32,10 @@ def press_forces(folder: Path, estimate: bool = False) -> dict:
     forces, estimates, per_episode = [], [], []
     for r in rows:
         st = read_stream(folder / r["stream"])
-        pressing = np.linalg.norm(np.asarray(st["force_intent"], np.float64), axis=1) > 1.0
+        pressing = np.linalg.norm(np.asarray(st["force_intent"], np.float64), axis=1) > PRESSING_N
         f = np.linalg.norm(np.asarray(st["gt_wrench_ee"], np.float64)[pressing, :3], axis=1)
         forces.append(f)
         if estimate:
-            from fwbc.estimation.replay import estimate_stream
-
             est = estimate_stream(st)
             estimates.append(np.where(est["valid"], est["force_hat_n"], np.nan)[pressing])
         m = r.get("metrics", {})

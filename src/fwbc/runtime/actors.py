@@ -118,6 +118,7 @@ class OperatorActor(_FrameActor):
 
 
 GRIPPER_TARGET = ACTION_NAMES.index("gripper_target")  # one finger's stroke target (m), 0 = closed
+PRESSING_N = 1.0  # the operator presses while its force intent exceeds this (N): where press noise acts
 
 
 @dataclass(frozen=True)
@@ -210,18 +211,17 @@ class NoisyOperatorActor(OperatorActor):
         self.ou = np.zeros(N_ACTION)
         self.gate, self.block_end_s, self.block_on, self.block_closes = 0.0, -1.0, False, False
         self.press_ou, self.press_gate = 0.0, 0.0
-        self.kp = np.asarray(operator.kp, float) if noise.press_n > 0 else None
 
     def _press_offset(self, arm_target: np.ndarray, force_b: np.ndarray) -> np.ndarray:
         """This frame's joint-target offset (rad) for the extra force intent (`NoiseInjection.press_n`)."""
         self.press_ou = self.decay * self.press_ou + math.sqrt(1 - self.decay**2) * float(self.rng.standard_normal())
         f_norm = float(np.linalg.norm(force_b))
-        pressing = f_norm > 1.0
+        pressing = f_norm > PRESSING_N
         self.press_gate += float(np.clip((1.0 if pressing and self.block_on else 0.0) - self.press_gate, -1 / 3, 1 / 3))
         extra_n = self.press_gate * self.noise.press_n * self.press_ou
         if not pressing or extra_n == 0.0:
             return np.zeros(6)
-        return self.wbc.ee_force_to_torque(arm_target, force_b / f_norm * extra_n) / self.kp
+        return self.wbc.ee_force_to_torque(arm_target, force_b / f_norm * extra_n) / self.op.kp
 
     def _noise(self, t_s: float, free: bool) -> np.ndarray:
         """This frame's offset: the OU state times a gate that ramps over 3 frames (no step in the target)."""
@@ -249,7 +249,7 @@ class NoisyOperatorActor(OperatorActor):
         executed = clean.astype(np.float64) + self._noise(t_s, free)
         if free and self.block_closes:
             executed[GRIPPER_TARGET] = 0.0  # an early close; the label keeps the operator's own gripper
-        if self.kp is not None:
+        if self.noise.press_n > 0:  # its random numbers are drawn only then (earlier folders reproduce)
             lo, hi = self.wbc.arm_q_limits
             extra = self._press_offset(executed[ARM_DIMS], self.force)
             executed[ARM_DIMS] = np.clip(executed[ARM_DIMS] + extra, lo, hi)
