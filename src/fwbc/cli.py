@@ -406,6 +406,7 @@ def _policy_train(args: argparse.Namespace) -> int:
             in_memory=args.in_memory,
             augment=args.augment,
             model_image_px=args.model_image_px,
+            relative_arm=args.relative_arm,
             state_drop=tuple(n for n in args.state_drop.split(",") if n),
             memory=tuple(n for n in args.memory.split(",") if n),
             extra_data=tuple(args.extra_data),
@@ -691,6 +692,11 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         help="tiny / small: the size π0.5 resizes camera images to (default 48; a multiple of the 8 px patch)",
+    )
+    pt.add_argument(
+        "--relative-arm",
+        action="store_true",
+        help="arm joint targets relative to the measured joints (π0.5's relative actions; docs/policy.md)",
     )
     pt.add_argument("--tokenizer", default=None, help="tokenizer name or local folder (pi05 preset: PaliGemma's)")
     pt.add_argument("--gradient-checkpointing", action="store_true", help="recompute activations (pi05 on one GPU)")

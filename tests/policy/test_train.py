@@ -314,3 +314,45 @@ def test_tasks_trains_on_one_task_of_a_mixed_folder(policy_dataset, tmp_path, ca
     assert state["tasks"] == ["touch"]
     assert main([*args, "--out", str(tmp_path / "none_left"), "--tasks", "wipe"]) == 2  # a clear error
     assert "no training episodes of task(s) wipe" in capsys.readouterr().err
+
+
+def test_relative_arm_trains_on_offsets_from_the_measured_joints_and_executes_absolute(policy_dataset, tmp_path):
+    from fwbc.policy.data import PolicyDataset
+
+    out = tmp_path / "rel"
+    args = ["policy", "train", "--data", str(policy_dataset), "--out", str(out), "--batch", "4", "--force", "none"]
+    assert main([*args, "--steps", "1", "--relative-arm", "--in-memory"]) == 0
+    policy, pre, post = load_policy(out)
+    cfg = policy.config
+    assert cfg.use_relative_actions and cfg.chunk_size > 1
+    from fwbc.policy.data import split_episodes
+
+    train_eps, _ = split_episodes(3)
+    ds = PolicyDataset(policy_dataset, cfg.chunk_size, episodes=train_eps, progress=False, with_estimated=False)
+    # the statistics (training episodes only): of action[t + k] − state[t] for the arm, absolute otherwise
+    from safetensors.torch import load_file
+
+    stats = load_file(str(out / "last" / "pretrained_model" / "dataset_stats.safetensors"))
+    items = [ds[i] for i in range(len(ds))]
+    rel = torch.cat([it["action"][:, :6] - it["observation.state"][:6] for it in items]).numpy()
+    assert np.allclose(stats["action/mean"][:6].numpy(), rel.mean(0), atol=1e-5)
+    assert np.allclose(stats["action/max"][:6].numpy(), rel.max(0), atol=1e-5)
+    assert float(stats["action/min"][6]) >= 0.0  # the gripper stroke target stays absolute (m, ≥ 0)
+    # the model sees offsets; the executed chunk comes back absolute
+    item = items[20]
+    batch = {k: (v.unsqueeze(0) if isinstance(v, torch.Tensor) else [v]) for k, v in item.items()}
+    seen = pre(batch)
+    q = item["observation.state"][:6]
+    normalised_offset = seen["action"][0, :, :6]
+    a_min, a_max = stats["action/q01"][:6], stats["action/q99"][:6]
+    assert cfg.normalization_mapping["ACTION"].value == "QUANTILES"  # π0.5's: [q01, q99] → [−1, 1]
+    offset = (normalised_offset + 1) / 2 * (a_max - a_min) + a_min
+    assert torch.allclose(offset, item["action"][:, :6] - q, atol=1e-4)
+    back = post(seen["action"])
+    assert torch.allclose(back[0], item["action"], atol=1e-4)
+    # a resume must keep the representation; RTC's leftover chunk would be relative to an older state
+    assert main([*args, "--steps", "2", "--resume", "--in-memory"]) == 2
+    from fwbc.runtime.actors import LocalPolicy
+
+    with pytest.raises(ValueError, match="relative actions"):
+        LocalPolicy(out, rtc=True)

@@ -154,14 +154,23 @@ def heldout_dataset(data, cfg, heldout_fraction: float = 0.2, **kw) -> PolicyDat
 NORMALISED_KEYS = ("observation.state", "action")  # images are not normalised (pi0.5: IDENTITY)
 
 
-def train_stats(meta, hf_dataset, train_episodes: list[int], more: list[tuple] = ()) -> dict:
+def train_stats(
+    meta, hf_dataset, train_episodes: list[int], more: list[tuple] = (), relative_mask=(), chunk_size: int = 1
+) -> dict:
     """Normalisation statistics of the normalised features over the *training* episodes only
     (LeRobot's export computes them over every episode, held-out ones included), of this dataset and
     of any `more` (hf_dataset, training episodes) pairs. Other keys keep LeRobot's statistics of
-    the first dataset (they are not used for normalisation)."""
+    the first dataset (they are not used for normalisation).
+
+    With relative actions (`relative_mask`: True for the leading action dims taken relative to the
+    state), those dims' statistics are of what the model is trained on: action[t + k] − state[t]
+    for every chunk offset k < `chunk_size` (the chunk's padded tail repeats the last action, as the
+    dataset serves it), as openpi computes its delta-action statistics."""
     from lerobot.datasets.compute_stats import get_feature_stats
 
     cols: dict[str, list[np.ndarray]] = {k: [] for k in NORMALISED_KEYS}
+    rel = np.flatnonzero(np.asarray(relative_mask, bool))
+    deltas: list[np.ndarray] = []
     for hf, eps in [(hf_dataset, train_episodes), *more]:
         # LeRobot's torch transform formats whole rows (it decodes every image to read one column):
         # the plain numpy view reads the columns alone, ≈ 10× faster
@@ -172,9 +181,22 @@ def train_stats(meta, hf_dataset, train_episodes: list[int], more: list[tuple] =
             raise PolicyDataError(f"no frames in training episodes {eps[:5]}…")
         for key in NORMALISED_KEYS:
             cols[key].append(np.asarray(hf[key], np.float64)[sel])
+        if len(rel):
+            a, s, e = cols["action"][-1][:, rel], cols["observation.state"][-1][:, rel], ep[sel]
+            for k in np.unique(e):  # frames of an episode are contiguous and in order
+                i = np.flatnonzero(e == k)
+                ahead = np.minimum(i[:, None] + np.arange(chunk_size), i[-1])  # (n, H) frame indices
+                deltas.append((a[ahead] - s[i][:, None, :]).reshape(-1, len(rel)))
     stats = {k: dict(v) for k, v in meta.stats.items()}
     for key in NORMALISED_KEYS:
         stats[key] = get_feature_stats(np.concatenate(cols[key]), axis=0, keepdims=False)
+    if len(rel):
+        d = get_feature_stats(np.concatenate(deltas), axis=0, keepdims=False)
+        for name, v in stats["action"].items():
+            if name != "count":
+                v = np.array(v, np.float64)
+                v[rel] = d[name]
+                stats["action"][name] = v
     return stats
 
 

@@ -48,6 +48,17 @@ class FwbcTokenizerProcessorStep(TokenizerProcessorStep):
         return {**super().get_config(), "tokenizer_name": self.tokenizer_name}
 
 
+def relative_action_mask(config: PI05ForceConfig) -> list[bool]:
+    """The per-dimension relative mask of a config's actions (empty: absolute actions); LeRobot's
+    step subtracts state[:len(mask)], so the state must be at least as long as the mask."""
+    if not config.use_relative_actions:
+        return []
+    step = RelativeActionsProcessorStep(
+        enabled=True, exclude_joints=list(config.relative_exclude_joints), action_names=config.action_feature_names
+    )
+    return step._build_mask(len(config.action_feature_names or []))  # noqa: SLF001
+
+
 @ProcessorStepRegistry.register("fwbc_state_drop_processor")
 @dataclass
 class StateDropProcessorStep(ObservationProcessorStep):

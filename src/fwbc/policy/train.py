@@ -65,6 +65,7 @@ class TrainArgs:
     ema_decay: float = 0.0  # > 0: the checkpoint's weights are an exponential moving average (issue 14)
     augment: str = ""  # training-time image augmentation, e.g. "shift=4,brightness=0.2" (fwbc.policy.augment)
     model_image_px: int | None = None  # CPU presets: the size π0.5 resizes camera images to (default 48)
+    relative_arm: bool = False  # arm joint targets relative to the measured joints (π0.5's relative actions)
     progress: bool = True
 
 
@@ -86,6 +87,29 @@ def set_features(cfg: PI05ForceConfig, meta) -> None:
     cfg.output_features = {k: f for k, f in feats.items() if f.type is FeatureType.ACTION}
     cfg.input_features = {k: f for k, f in feats.items() if f.type is not FeatureType.ACTION}
     cfg.action_groups = dict(ACTION_GROUPS)
+
+
+# the action dims that stay absolute with --relative-arm (name tokens, LeRobot's exclude_joints)
+ABSOLUTE_WITH_RELATIVE_ARM = ["gripper", "base_", "ee_"]
+
+
+def set_relative_arm(cfg: PI05ForceConfig, meta) -> None:
+    """Arm joint targets relative to the measured arm joints (π0.5's `use_relative_actions`): in
+    contact the target's offset from where the board stops the hand is what sets the force (PD:
+    τ = Kp·(q_des − q)), so a press of the right depth is one constant offset wherever the board is.
+    The gripper, base command and E pose stay absolute."""
+    from fwbc.policy.processor_pi05_force import relative_action_mask
+
+    names = list(meta.features["action"]["names"])
+    state = list(meta.features["observation.state"]["names"])
+    cfg.use_relative_actions = True
+    cfg.relative_exclude_joints = list(ABSOLUTE_WITH_RELATIVE_ARM)
+    cfg.action_feature_names = names
+    mask = relative_action_mask(cfg)
+    rel = [n for n, m in zip(names, mask, strict=False) if m]
+    want = [f"arm_q_{i}" for i in range(1, 7)]
+    if len(mask) > len(state) or state[:6] != want or rel != [f"arm_q_target_{i}" for i in range(1, 7)]:
+        raise ValueError(f"--relative-arm needs the arm targets first and the arm joints first in the state; got {rel}")
 
 
 def state_dims(meta, names) -> list[int]:
@@ -174,6 +198,7 @@ def save_checkpoint(
         "ema_decay": args.ema_decay,
         "ema_updates": ema.updates if ema is not None else 0,
         "augment": args.augment,
+        "relative_arm": args.relative_arm,
     }
     (tmp / "training_state" / "training_step.json").write_text(json.dumps(state, indent=2))
     final = out / "last"
@@ -281,7 +306,7 @@ def train(args: TrainArgs) -> Path:
     from accelerate.utils import DistributedDataParallelKwargs
 
     from fwbc.policy.modeling_pi05_force import PI05ForcePolicy, load_strict
-    from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors
+    from fwbc.policy.processor_pi05_force import make_pi05_force_pre_post_processors, relative_action_mask
 
     augment = parse_augment(args.augment)  # a bad spec fails before any work
     out = Path(args.out)
@@ -308,6 +333,8 @@ def train(args: TrainArgs) -> Path:
                 f"ema_decay={state.get('ema_decay', 0.0)}, augment={state.get('augment', '')!r}"
             )
         start_step = int(state["step"])
+        if bool(state.get("relative_arm", False)) != args.relative_arm:
+            raise ValueError(f"{last} was trained with relative_arm={state.get('relative_arm', False)}")
         if start_step >= args.steps:  # already finished: nothing to load or train
             return last
         policy, _, _ = load_policy(last, warn_unfinished=False)
@@ -332,6 +359,8 @@ def train(args: TrainArgs) -> Path:
         cfg = make_config(args.preset, args.force, device=str(accelerator.device), **extra)
         set_features(cfg, probe.meta)
         cfg.state_drop_dims = state_dims(probe.meta, args.state_drop)
+        if args.relative_arm:
+            set_relative_arm(cfg, probe.meta)
         policy = PI05ForcePolicy(cfg)
         if args.pretrained:
             from safetensors.torch import load_file as load_weights
@@ -364,7 +393,9 @@ def train(args: TrainArgs) -> Path:
             )
         )
     ds = parts[0] if len(parts) == 1 else torch.utils.data.ConcatDataset(parts)
-    stats = train_stats(probe.meta, probe.lerobot.hf_dataset, train_eps, more)  # never the held-out episodes
+    stats = train_stats(  # never the held-out episodes
+        probe.meta, probe.lerobot.hf_dataset, train_eps, more, relative_action_mask(cfg), cfg.chunk_size
+    )
     if start_step == 0:
         _fit_force_normalisation(policy, parts, cfg)
         if ema is not None:  # the fitted statistics are buffers: the average starts from them

@@ -690,6 +690,8 @@ class LocalPolicy:
 
             if not self.policy.supports_rtc():
                 raise ValueError(f"{checkpoint}: this policy does not support real-time chunking")
+            if self.policy.config.use_relative_actions:  # its leftover chunk is relative to an older state
+                raise ValueError(f"{checkpoint}: real-time chunking with relative actions is not supported")
             self.policy.config.rtc_config = RTCConfig(execution_horizon=self.spec.n_action_steps)
             self.policy.init_rtc_processor()
         self._raw = None  # the last chunk in the model's space, for RTC
