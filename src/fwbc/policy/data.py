@@ -162,8 +162,8 @@ def train_stats(
     of any `more` (hf_dataset, training episodes) pairs. Other keys keep LeRobot's statistics of
     the first dataset (they are not used for normalisation).
 
-    With relative actions (`relative_mask`: True for the leading action dims taken relative to the
-    state), those dims' statistics are of what the model is trained on: action[t + k] − state[t]
+    With relative actions (`relative_mask`: True for the action dims taken relative to the state
+    dim of the same index), those dims' statistics are of what the model is trained on: action[t + k] − state[t]
     for every chunk offset k < `chunk_size` (the chunk's padded tail repeats the last action, as the
     dataset serves it), as openpi computes its delta-action statistics."""
     from lerobot.datasets.compute_stats import get_feature_stats

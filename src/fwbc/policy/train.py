@@ -105,10 +105,10 @@ def set_relative_arm(cfg: PI05ForceConfig, meta) -> None:
     cfg.use_relative_actions = True
     cfg.relative_exclude_joints = list(ABSOLUTE_WITH_RELATIVE_ARM)
     cfg.action_feature_names = names
-    mask = relative_action_mask(cfg)
+    mask = relative_action_mask(cfg)  # LeRobot subtracts the state dim of the same index
     rel = [n for n, m in zip(names, mask, strict=False) if m]
-    want = [f"arm_q_{i}" for i in range(1, 7)]
-    if len(mask) > len(state) or state[:6] != want or rel != [f"arm_q_target_{i}" for i in range(1, 7)]:
+    arm_first = mask[:6] == [True] * 6 and not any(mask[6:]) and state[:6] == [f"arm_q_{i}" for i in range(1, 7)]
+    if len(mask) > len(state) or not arm_first:
         raise ValueError(f"--relative-arm needs the arm targets first and the arm joints first in the state; got {rel}")
 
 
