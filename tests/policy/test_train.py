@@ -337,7 +337,9 @@ def test_relative_arm_trains_on_offsets_from_the_measured_joints_and_executes_ab
     rel = torch.cat([it["action"][:, :6] - it["observation.state"][:6] for it in items]).numpy()
     assert np.allclose(stats["action/mean"][:6].numpy(), rel.mean(0), atol=1e-5)
     assert np.allclose(stats["action/max"][:6].numpy(), rel.max(0), atol=1e-5)
-    assert float(stats["action/min"][6]) >= 0.0  # the gripper stroke target stays absolute (m, ≥ 0)
+    absolute = torch.stack([it["action"][0, 6:] for it in items]).numpy()  # gripper, base, E pose: per frame
+    assert np.allclose(stats["action/mean"][6:].numpy(), absolute.mean(0), atol=1e-5)
+    assert np.allclose(stats["action/min"][6:].numpy(), absolute.min(0), atol=1e-6)
     # the model sees offsets; the executed chunk comes back absolute
     item = items[20]
     batch = {k: (v.unsqueeze(0) if isinstance(v, torch.Tensor) else [v]) for k, v in item.items()}
