@@ -140,6 +140,37 @@ def test_the_wiping_press_scatter_moves_only_where_the_operator_stops_before_the
     assert 0 < abs(scattered_op.press_offset_x_m) <= 0.07
 
 
+def test_with_press_at_centre_the_wiping_base_stops_before_the_board_centre_and_the_arm_reaches_the_stain(tmp_path):
+    # seed 6's one stain region is centred 10 cm to the right of the board's centre (world y −0.1)
+    for centre in (False, True):
+        params = ("press_at_centre=1",) if centre else ()
+        task, op_cls, sim, wbc, s = start_task("wipe", 6, task_params=params)
+        assert task.press_at_centre == float(centre)
+        y0, y1, z0, z1 = task.stain_boxes()[0]
+        assert (y0 + y1) / 2 < -0.05
+        op = op_cls(task, wbc)
+        inset = task.eraser_half_m[0] - op.grasp_offset_m
+        stop_x = task.nominal_board_x_m - inset - op.board_reach_m  # its stop before the board
+        s = sim.reset(seed=6, base_xy_yaw=(stop_x, 0.0, 0.0))  # standing before the board's centre
+        task.setup(sim)
+        op.goto("to_board", 0.0)
+        a = op.act(0.1, s, sim)
+        if centre:  # presses from here, the base still, the hand into the region's raster
+            assert op.state == "press" and not np.any(a.action[7:10]) and y0 < op.path[0][0] < y1
+        else:  # drives on sideways to the region's centre
+            assert op.state == "to_board" and a.action[8] < -0.01  # base_vy_nom towards world −y
+    # the whole episode: Wiping reached with the base in front of the centre whenever the eraser touches
+    from fwbc.data.stream import read_stream
+
+    rec = run_episode("wipe", 0, 6, tmp_path, cameras=False, task_params=("press_at_centre=1",))
+    assert rec.stage >= 3, rec.stage_times_s
+    st = read_stream(tmp_path / rec.stream)
+    # pressing on the board: the hand's external force points back at the robot (world −x)
+    wiping = (st["stage"] == 2) & (st["gt_wrench_ee"][:, 0] < -5.0)
+    assert wiping.sum() > 200  # ≥ 1 s of it
+    assert np.abs(st["gt_base_pos"][wiping, 1]).max() < 0.03
+
+
 def test_the_door_labeller_grasps_where_a_policy_stops_and_follows_the_handle(monkeypatch):
     # the door operator's own approach ends within 1.5 cm below 3 cm/s, which a policy never met: its
     # DAgger labels were "arm home, gripper open" everywhere. As a labeller it starts the grasp 4.5 cm

@@ -183,8 +183,10 @@ class WipeOperator(Operator):
         if st == "to_board":
             box = boxes[self.box_i]
             yc, zc = (box[0] + box[1]) / 2, (box[2] + box[3]) / 2
+            # where the base stops sideways: before the region's centre, or before the board's
+            base_y = 0.0 if task.press_at_centre else yc
             pos = base_pose(sim)[0]
-            press_at = np.array([contact_x(zc) - self.board_reach_m + self.press_offset_x_m, yc])
+            press_at = np.array([contact_x(zc) - self.board_reach_m + self.press_offset_x_m, base_y])
             goal = press_at
             if pos[1] > 0.3 and pos[0] < goal[0] - 0.05:  # clear of the side table first
                 goal = np.array([pos[0], 0.25])
@@ -192,17 +194,17 @@ class WipeOperator(Operator):
             ee_b = np.array([self.board_reach_m - 0.08, 0.0, zc - float(base_pose(sim)[0][2])])
             speed = np.linalg.norm(sim.data.qvel[0:2])
             # a region within the arm's lateral reach of where the base already stands: no base move
-            in_reach = abs(pos[0] - goal[0]) < 0.03 and abs(pos[1] - yc) < self.lateral_reach_m
+            in_reach = abs(pos[0] - goal[0]) < 0.03 and abs(pos[1] - base_y) < self.lateral_reach_m
             if in_reach and speed < 0.03 and (self.box_i or self.passes):
                 u, dist = zero, 0.0
             # labelling: a policy standing still short of (or past) the stop, within the arm's reach
             press_here = (
                 self.labelling
                 and abs(pos[0] - press_at[0]) < self.label_press_m
-                and abs(pos[1] - yc) < self.lateral_reach_m
+                and abs(pos[1] - base_y) < self.lateral_reach_m
                 and speed < self.label_press_speed_mps
             )
-            if press_here or (dist < 0.015 and speed < 0.03 and (abs(pos[1] - yc) < 0.02 or in_reach)):
+            if press_here or (dist < 0.015 and speed < 0.03 and (abs(pos[1] - base_y) < 0.02 or in_reach)):
                 self.path = self._raster(box)
                 # start the press 6 cm before the nominal surface, or 2 cm before where it was felt
                 self.depth_m = -0.06 if self.surface_m is None else self.surface_m - 0.02

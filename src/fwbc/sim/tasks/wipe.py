@@ -72,6 +72,12 @@ class Wipe(Task):
             "operator's stop before the board scattered within ± this along x (0: its reach)",
             (0.0, 0.1),
         ),
+        # and sideways: 1 stops the base in front of the board's centre for every region, and the
+        # arm reaches the stain sideways (the part of the behaviour that depends on where the stain
+        # is then happens where the hand camera sees it, not during the drive; docs/policy.md)
+        "press_at_centre": Param(
+            0.0, 0, 0, "", "1: the operator's base stops before the board's centre, the arm reaches each stain", (0, 1)
+        ),
         **BASE_START_PARAMS,
     }
 
@@ -81,7 +87,14 @@ class Wipe(Task):
         self.board_x = self.draw("board_x_m")  # the face at the board's mid height
         self.lean_rad = self.draw("board_lean_rad")
         self.eraser_xy0 = np.array([self.board_x - 0.42 + self.draw("eraser_dx_m"), self.draw("eraser_y_m")])
-        for name in ("eraser_mass_kg", "min_normal_force_n", "max_normal_force_n", "pick_scatter_m", "press_scatter_m"):
+        for name in (
+            "eraser_mass_kg",
+            "min_normal_force_n",
+            "max_normal_force_n",
+            "pick_scatter_m",
+            "press_scatter_m",
+            "press_at_centre",
+        ):
             setattr(self, name, self.draw(name))
         variant = params.variant or "id"
         if variant == "eval":
