@@ -14,6 +14,9 @@ from fwbc.sim.config import PROFILES
 TE_HELP = "ACT's temporal ensembling with decay M (a chunk every frame; ACT uses 0.01)"
 ARM_SPEED_HELP = "cap each executed arm joint target's speed at RAD_S (a chunk switch becomes a ramp)"
 HANDOVER_HELP = "the scripted operator drives until K stages are done, then the policy (a sub-skill evaluation)"
+HANDOVER_STATE_HELP = (
+    "and until the operator enters this state of its own, e.g. wiping's wipe (its first stroke on the board)"
+)
 
 
 def _record(args: argparse.Namespace) -> int:
@@ -116,6 +119,7 @@ def _rollout(args: argparse.Namespace) -> int:
         noise_scale=args.noise_scale,
         task_params=_task_params(args),
         handover_stage=args.handover_stage,
+        handover_state=args.handover_state,
     )
     keys = (
         "task",
@@ -221,6 +225,7 @@ def _bench_success(args: argparse.Namespace) -> int:
             "latency_ms": args.latency_ms,
             "arm_speed_limit_rps": args.arm_speed_limit,
             "handover_stage": args.handover_stage,
+            "handover_state": args.handover_state,
         },
         progress=not args.quiet,
     )
@@ -526,6 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--temporal-ensemble", type=float, default=None, metavar="M", help=TE_HELP)
     ro.add_argument("--arm-speed-limit", type=float, default=None, metavar="RAD_S", help=ARM_SPEED_HELP)
     ro.add_argument("--handover-stage", type=int, default=None, metavar="K", help=HANDOVER_HELP)
+    ro.add_argument("--handover-state", default=None, metavar="STATE", help=HANDOVER_STATE_HELP)
     ro.add_argument("--api-key-file", default=None, help="API key for a ws:// policy server")
     ro.add_argument("--fault", default="", help="inject faults, e.g. torque_dropout,policy_stall_200 (docs/runtime.md)")
     ro.add_argument(
@@ -582,6 +588,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--arm-speed-limit", type=float, default=None, metavar="RAD_S", help=ARM_SPEED_HELP + ", every policy row"
     )
     bs.add_argument("--handover-stage", type=int, default=None, metavar="K", help=HANDOVER_HELP + ", every policy row")
+    bs.add_argument("--handover-state", default=None, metavar="STATE", help=HANDOVER_STATE_HELP)
     bs.add_argument(
         "--latency-ms",
         type=float,

@@ -228,3 +228,33 @@ def test_a_handover_rollout_is_the_operator_s_episode_until_the_stage_then_the_p
     assert all(s.startswith(("chunk", "hold")) for s in src[k:]) and any(s.startswith("chunk") for s in src[k:])
     with pytest.raises(ValueError, match="handover stage"):
         HandoverActor(None, None, 5)
+    with pytest.raises(ValueError, match="stage count, an operator state"):
+        HandoverActor(None, None, None)
+
+
+def test_a_handover_at_an_operator_state_waits_for_the_operator_to_enter_it(tmp_path):
+    # wiping's first stroke: the operator picks, drives to the board, presses and starts its raster;
+    # the policy takes over from the next 15 Hz frame on, with the eraser on the board
+    from fwbc.data.stream import read_stream
+    from fwbc.runtime.actors import HandoverActor, OperatorActor
+    from fwbc.runtime.episode import rollout, start_task
+
+    r = rollout(
+        "tiny_estimated",
+        "wipe",
+        33003,
+        tmp_path / "ho",
+        handover_stage=2,
+        handover_state="wipe",
+        max_seconds=20.0,
+        latency_ms=70.0,
+    )
+    assert r["handover_state"] == "wipe" and r["handover_s"] is not None
+    assert r["handover_s"] > r["stage_times_s"][1] + 2.0  # well after the pick: the drive and the press came first
+    st = read_stream(r["stream"])
+    k = int(round(r["handover_s"] * 200))
+    assert all(s.startswith("operator") for s in np.asarray(st["action_source"])[:k])
+    assert st["gt_wrench_ee"][k - 1, 0] < -5.0  # the eraser presses on the board at the handover
+    task, op_cls, sim, wbc, _ = start_task("wipe", 1)
+    with pytest.raises(ValueError, match="not one of the operator's"):
+        HandoverActor(OperatorActor(op_cls(task, wbc), sim, wbc), None, 2, "wiping")

@@ -41,7 +41,8 @@ from fwbc.sim.tasks.base import N_STAGES
 # force source → the policy checkpoint (shipped name or folder) used for it; a list: training-run replicates
 POLICIES: dict[str, str | list[str]] = {"none": "tiny_none", "estimated": "tiny_estimated", "gt": "tiny_gt"}
 # the policy's execution settings a bench may fix for every policy variant (rollout's keywords), and
-# the operator handover of a sub-skill evaluation (`handover_stage`: the operator drives K stages first)
+# the operator handover of a sub-skill evaluation (`handover_stage`: the operator drives K stages first;
+# `handover_state`: and until it enters this state of its own)
 INFERENCE_SETTINGS = (
     "n_action_steps",
     "noise_scale",
@@ -50,6 +51,7 @@ INFERENCE_SETTINGS = (
     "latency_ms",
     "arm_speed_limit_rps",
     "handover_stage",
+    "handover_state",
 )
 HOLD_KI_PER_S = 4.0  # the odometry hold's integral gain (the operator bench's `hold` row)
 

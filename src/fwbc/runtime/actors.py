@@ -588,7 +588,9 @@ class DAggerActor:
 class HandoverActor:
     """A sub-skill evaluation: the scripted operator drives (its own actions, executed as in a
     demonstration) until the task has completed `stage` stages (`stage_of()`, set by the caller to
-    the loop's stage count), and from the next 15 Hz frame on the policy drives from where the
+    the loop's stage count) and, with `state`, until the operator has entered that state of its own
+    (e.g. wiping's `wipe`: its first stroke, pressing on the board; `fwbc.teleop`), and from the next
+    15 Hz frame on the policy drives from where the
     operator left the robot (its executor starts holding the operator's current command). The
     loop's observation history, force tokens and memory features run throughout, so at the handover
     the policy sees what it would have seen had it driven; what it is scored on is the stages after
@@ -598,10 +600,18 @@ class HandoverActor:
     needs_observation = True
     done = False
 
-    def __init__(self, operator: OperatorActor, policy: PolicyActor, stage: int):
-        if not 1 <= int(stage) <= 4:
-            raise ValueError(f"handover stage must be 1–4 (stages completed by the operator), got {stage}")
-        self.operator, self.policy, self.stage = operator, policy, int(stage)
+    def __init__(self, operator: OperatorActor, policy: PolicyActor, stage: int | None, state: str | None = None):
+        if stage is None and not state:
+            raise ValueError("a handover needs a stage count, an operator state, or both")
+        if stage is not None and not 0 <= int(stage) <= 4:
+            raise ValueError(f"handover stage must be 0–4 (stages completed by the operator), got {stage}")
+        if stage is not None and int(stage) == 0 and not state:
+            raise ValueError("handover stage 0 needs an operator state (the policy would drive from the start)")
+        if state and operator is not None and state not in operator.op.states:
+            raise ValueError(f"handover state {state!r} is not one of the operator's: {', '.join(operator.op.states)}")
+        self.operator, self.policy = operator, policy
+        self.stage, self.state = (0 if stage is None else int(stage)), (state or None)
+        self._seen_state = False  # the operator has entered `state` (it may leave it again at once)
         self.stage_of: Callable[[], int] = lambda: 0
         self.handover_s: float | None = None
 
@@ -615,10 +625,15 @@ class HandoverActor:
 
     def reset(self, hold: np.ndarray) -> None:
         self.policy.reset(hold)
-        self.handover_s = None
+        self.handover_s, self._seen_state = None, False
+
+    def _ready(self) -> bool:
+        if self.state is not None and not self._seen_state:
+            self._seen_state = self.operator.op.state == self.state
+        return self.stage_of() >= self.stage and (self.state is None or self._seen_state)
 
     def tick(self, k: int, t_s: float, s: ProprioSample, obs: PolicyObservation | None) -> TickCommand:
-        if self.handover_s is None and k > 0 and obs is not None and self.stage_of() >= self.stage:
+        if self.handover_s is None and k > 0 and obs is not None and self._ready():
             self.handover_s = t_s
             self.policy.reset(self.operator.frames.current(t_s))
         if self.handover_s is None:

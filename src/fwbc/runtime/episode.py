@@ -300,6 +300,7 @@ def rollout(
     estimator_factory=None,
     arm_speed_limit_rps: float | None = None,
     handover_stage: int | None = None,
+    handover_state: str | None = None,
 ) -> dict:
     """One closed-loop episode of a policy on a task. The shipped HSR-Force runs every tick (its
     estimate feeds the policy's estimated force history, the compensation chain when `on`, and the
@@ -342,8 +343,9 @@ def rollout(
         temporal_ensemble=temporal_ensemble,
         arm_speed_limit_rps=arm_speed_limit_rps,
     )
-    if handover_stage is not None:
-        actor = HandoverActor(OperatorActor(op_cls(task, wbc), sim, wbc), actor, handover_stage)
+    handover = handover_stage is not None or bool(handover_state)
+    if handover:
+        actor = HandoverActor(OperatorActor(op_cls(task, wbc), sim, wbc), actor, handover_stage, handover_state)
     actor.reset(hold_action(s, wbc, sim.cfg.figures.arm.finger_stroke_m))
     loop = ControlLoop(
         robot,
@@ -361,7 +363,7 @@ def rollout(
         profile=profile,
     )
     loop.reset(s)
-    if handover_stage is not None:
+    if handover:
         actor.stage_of = lambda: loop.tracker.completed
     try:
         res: LoopResult = loop.run(int(math.ceil(seconds * sim.control_hz)), progress=progress, desc=task_name)
@@ -377,7 +379,11 @@ def rollout(
         "rtc": bool(getattr(infer, "rtc", False)),
         "temporal_ensemble": temporal_ensemble,
         "arm_speed_limit_rps": arm_speed_limit_rps,
-        **({"handover_stage": handover_stage, "handover_s": actor.handover_s} if handover_stage is not None else {}),
+        **(
+            {"handover_stage": handover_stage, "handover_state": handover_state, "handover_s": actor.handover_s}
+            if handover
+            else {}
+        ),
         "stage": res.stage,
         "stage_names": list(task.stage_names[: res.stage]),
         "stage_times_s": [round(t, 3) for t in res.stage_times_s],

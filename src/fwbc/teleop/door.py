@@ -34,6 +34,7 @@ def mat_to_quat_wxyz(r: np.ndarray) -> np.ndarray:
 
 
 class DoorOperator(Operator):
+    states = ("approach", "pregrasp", "reach", "close", "press", "push", "release", "tuck", "cross")
     grasp_along_bar_m = 0.07
     grasp_offset_m = 0.02  # E ahead of the bar axis (bar centred in the pads)
     standoff_m = 0.56

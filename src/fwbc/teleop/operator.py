@@ -63,6 +63,8 @@ class Operator:
     ik_iterations = 8
     settled_tol_m = 0.01  # E within this of its target, ...
     settled_dq_radps = 0.15  # ... and every arm joint slower than this: the hand has arrived
+    # the state machine's states (besides "start"): a handover evaluation names one of them
+    states: tuple[str, ...] = ()
 
     def __init__(self, task: Task, wbc: WBC, force: bool = True):
         self.task = task
@@ -82,6 +84,8 @@ class Operator:
 
     # ---- state machine helpers
     def goto(self, state: str, t: float) -> None:
+        if state not in self.states:
+            raise ValueError(f"{type(self).__name__}: unknown state {state!r}; its states: {', '.join(self.states)}")
         self.state, self.t_state = state, t
 
     def elapsed(self, t: float) -> float:

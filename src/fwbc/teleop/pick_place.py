@@ -12,6 +12,7 @@ OPEN, CLOSED = 0.04, 0.0
 
 
 class PickPlaceOperator(Operator):
+    states = ("approach", "pregrasp", "reach", "close", "lift", "move", "lower", "release", "retreat", "leave")
     standoff_m = 0.56  # bottle centre ahead of B's origin while grasping
     grasp_offset_m = 0.01  # E ahead of the bottle centre (pads centred on it, palm clear)
 

@@ -21,6 +21,10 @@ OPEN, CLOSED = 0.04, 0.0
 
 
 class WipeOperator(Operator):
+    states = (
+        *("approach", "pregrasp", "reach", "close", "lift", "to_board", "press", "wipe", "lift_off"),
+        *("to_table", "lower", "release", "retreat", "leave"),
+    )
     standoff_m = 0.56  # eraser ahead of B while picking / placing
     board_reach_m = 0.50  # E ahead of B while wiping
     grasp_offset_m = 0.02  # E ahead of the eraser centre: its back face on the palm

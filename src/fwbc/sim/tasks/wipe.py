@@ -76,7 +76,12 @@ class Wipe(Task):
         # arm reaches the stain sideways (the part of the behaviour that depends on where the stain
         # is then happens where the hand camera sees it, not during the drive; docs/policy.md)
         "press_at_centre": Param(
-            0.0, 0, 0, "", "1: the operator's base stops before the board's centre, the arm reaches each stain", (0, 1)
+            0.0,
+            0,
+            0,
+            "flag",
+            "1: the operator's base stops before the board's centre, the arm reaches each stain",
+            (0, 1),
         ),
         **BASE_START_PARAMS,
     }
