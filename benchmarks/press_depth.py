@@ -22,27 +22,21 @@ import torch
 
 from fwbc.control.wbc import WBC
 from fwbc.eval.report import add_json_arg, write_figures
-from fwbc.policy.data import PolicyDataset, split_episodes
+from fwbc.policy.data import PolicyDataset, heldout_dataset
+from fwbc.policy.evaluate import presses
 from fwbc.policy.train import load_policy
 
-PRESS_S_NM = 2.0
 SCALES = (0.0, 0.5, 1.0, 2.0, 3.0)
 
 
 def press_frames(ds: PolicyDataset, n: int, stride: int = 2) -> list[int]:
-    idx = []
-    for i in range(0, len(ds), stride):
-        it = ds[i]
-        v, m = it["observation.interaction_gt"], it["observation.interaction_gt_mask"].bool()
-        if m.any() and float(v[m][-1, 0]) >= PRESS_S_NM:
-            idx.append(i)
+    idx = [i for i in range(0, len(ds), stride) if presses(ds[i])]
     return idx[:: max(1, len(idx) // n)][:n]
 
 
 def ee_x_cm(wbc: WBC, arm_q: torch.Tensor) -> np.ndarray:
     """E x in B (cm) of arm joint vectors (…, 6)."""
-    flat = arm_q.reshape(-1, 6).double().numpy()
-    return np.array([wbc.ee_pose_body(q).translation[0] * 100 for q in flat]).reshape(arm_q.shape[:-1])
+    return wbc.ee_positions_body(arm_q.double().numpy())[..., 0] * 100
 
 
 def operator_depth(ds: PolicyDataset, idx: list[int], wbc: WBC) -> dict:
@@ -57,18 +51,11 @@ def operator_depth(ds: PolicyDataset, idx: list[int], wbc: WBC) -> dict:
 
 
 @torch.no_grad()
-def policy_depths(checkpoint: str, data: str, eps: list[int], n_frames: int, wbc: WBC) -> dict:
+def policy_depths(checkpoint: str, data: str, n_frames: int, wbc: WBC) -> dict:
     policy, pre, post = load_policy(checkpoint)
     cfg = policy.config
     policy.eval()
-    ds = PolicyDataset(
-        data,
-        cfg.chunk_size,
-        episodes=eps,
-        progress=False,
-        in_memory=True,
-        with_estimated=cfg.force_source == "estimated",
-    )
+    ds = heldout_dataset(data, cfg, in_memory=True)
     idx = press_frames(ds, n_frames)
     base = torch.utils.data.default_collate([ds[i] for i in idx])
     recorded = ee_x_cm(wbc, base["action"][..., :6]).mean(1)
@@ -87,6 +74,7 @@ def policy_depths(checkpoint: str, data: str, eps: list[int], n_frames: int, wbc
         "checkpoint": checkpoint,
         "force_source": cfg.force_source,
         "relative_arm": bool(cfg.use_relative_actions),
+        "held_out_episodes": ds.episodes,
         "frames": len(idx),
         "deeper_than_operator_cm": round(float(np.mean(depth[1.0] - recorded)), 2),
         "abs_error_cm": round(float(np.mean(np.abs(depth[1.0] - recorded))), 2),
@@ -109,10 +97,11 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=48)
     add_json_arg(ap, "docs/policy/press_depth.json")
     args = ap.parse_args()
-    probe = PolicyDataset(args.data, 1, progress=False, with_estimated=False)
-    _, held = split_episodes(probe.meta.total_episodes)
     wbc = WBC()
-    rows = [policy_depths(c, args.data, held, args.frames, wbc) for c in args.checkpoints]
+    rows = [policy_depths(c, args.data, args.frames, wbc) for c in args.checkpoints]
+    held = rows[0].pop("held_out_episodes")  # the same split for every checkpoint (one folder)
+    for r in rows[1:]:
+        r.pop("held_out_episodes")
     for r in rows:
         resp = "  ".join(f"{k[6:-10]}: {v['mean']:+.2f}±{v['sd']:.2f}" for k, v in r.items() if k.startswith("force_x"))
         print(f"{r['checkpoint']}  ({r['force_source']}, relative arm {r['relative_arm']}, {r['frames']} press frames)")

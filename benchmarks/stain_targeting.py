@@ -23,18 +23,16 @@ import torch
 
 from fwbc.control.wbc import WBC
 from fwbc.eval.report import add_json_arg, write_figures
-from fwbc.policy.data import PolicyDataset, split_episodes
+from fwbc.policy.data import PolicyDataset, heldout_dataset
+from fwbc.policy.evaluate import presses
 from fwbc.policy.train import load_policy
 
-PRESS_S_NM = 2.0
 WIPING_STAGE = 2  # frames with Approach and Pick done, Wiping not yet
 
 
 def ee_yz_cm(wbc: WBC, arm_q: torch.Tensor) -> np.ndarray:
     """E (y, z) in B (cm) of arm joint vectors (…, 6) → (…, 2)."""
-    flat = arm_q.reshape(-1, 6).double().numpy()
-    yz = np.array([wbc.ee_pose_body(q).translation[1:] * 100 for q in flat])
-    return yz.reshape(*arm_q.shape[:-1], 2)
+    return wbc.ee_positions_body(arm_q.double().numpy())[..., 1:] * 100
 
 
 def phase_frames(ds: PolicyDataset, folder: str, n: int) -> dict[str, list[int]]:
@@ -49,9 +47,7 @@ def phase_frames(ds: PolicyDataset, folder: str, n: int) -> dict[str, list[int]]
                 stages[ep] = z["stage"].copy()
         if stages[ep][j] != WIPING_STAGE or float(it["observation.gripper_held"].reshape(-1)[0]) < 0.5:
             continue
-        v, m = it["observation.interaction_gt"], it["observation.interaction_gt_mask"].bool()
-        pressing = bool(m.any()) and float(v[m][-1, 0]) >= PRESS_S_NM
-        phases["press" if pressing else "approach"].append(i)
+        phases["press" if presses(it) else "approach"].append(i)
     return {k: v[:: max(1, len(v) // n)][:n] for k, v in phases.items()}
 
 
@@ -69,19 +65,17 @@ def fit(recorded: np.ndarray, predicted: np.ndarray) -> dict:
 
 
 @torch.no_grad()
-def targeting(checkpoint: str, data: str, eps: list[int], n_frames: int, wbc: WBC) -> dict:
+def targeting(checkpoint: str, data: str, n_frames: int, wbc: WBC) -> dict:
     policy, pre, post = load_policy(checkpoint)
     cfg = policy.config
     policy.eval()
-    ds = PolicyDataset(
-        data,
-        cfg.chunk_size,
-        episodes=eps,
-        progress=False,
-        in_memory=True,
-        with_estimated=cfg.force_source == "estimated",
-    )
-    out = {"checkpoint": checkpoint, "force_source": cfg.force_source, "relative_arm": bool(cfg.use_relative_actions)}
+    ds = heldout_dataset(data, cfg, in_memory=True)
+    out = {
+        "held_out_episodes": ds.episodes,
+        "checkpoint": checkpoint,
+        "force_source": cfg.force_source,
+        "relative_arm": bool(cfg.use_relative_actions),
+    }
     for phase, idx in phase_frames(ds, data, n_frames).items():
         if len(idx) < 3:
             out[phase] = {"frames": len(idx)}
@@ -106,10 +100,11 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=64, help="frames per phase")
     add_json_arg(ap, "docs/policy/stain_targeting.json")
     args = ap.parse_args()
-    probe = PolicyDataset(args.data, 1, progress=False, with_estimated=False)
-    _, held = split_episodes(probe.meta.total_episodes)
     wbc = WBC()
-    rows = [targeting(c, args.data, held, args.frames, wbc) for c in args.checkpoints]
+    rows = [targeting(c, args.data, args.frames, wbc) for c in args.checkpoints]
+    held = rows[0]["held_out_episodes"]  # the same split for every checkpoint (one folder)
+    for r in rows:
+        r.pop("held_out_episodes")
     for r in rows:
         print(f"{r['checkpoint']}  ({r['force_source']}, relative arm {r['relative_arm']})")
         for phase in ("approach", "press"):

@@ -132,3 +132,13 @@ def test_odometry_hold_removes_the_speed_deficit_under_a_sustained_load():
     lag_held = 0.2 * 3.0 - (held[-1, 0] - held[399, 0])
     assert lag_plain > 0.03  # the load costs several cm over 3 s without the hold
     assert lag_held < 0.5 * lag_plain
+
+
+def test_ee_positions_body_is_the_forward_kinematics_of_every_joint_vector():
+    wbc = WBC()
+    q = np.stack([HOME_ARM_Q_RAD + d for d in (0.0, 0.2, -0.3, 0.4)]).reshape(2, 2, 6)
+    p = wbc.ee_positions_body(q)
+    assert p.shape == (2, 2, 3)
+    for idx in np.ndindex(2, 2):
+        np.testing.assert_allclose(p[idx], wbc.ee_pose_body(q[idx]).translation)
+    assert not np.allclose(p[0, 0], p[0, 1])  # different joints, different hands

@@ -324,3 +324,9 @@ class WBC:
         q[self._q_arm] = arm_q
         pin.framesForwardKinematics(self.pr.model, self.pr.data, q)
         return self.pr.data.oMf[self.pr.ee_frame_id].copy()
+
+    def ee_positions_body(self, arm_q: np.ndarray) -> np.ndarray:
+        """E positions in B (m) of arm joint vectors (…, 6) → (…, 3), e.g. a chunk's targets."""
+        q = np.asarray(arm_q, float)
+        flat = q.reshape(-1, 6)
+        return np.array([self.ee_pose_body(x).translation for x in flat]).reshape(*q.shape[:-1], 3)

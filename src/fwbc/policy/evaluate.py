@@ -24,13 +24,26 @@ from fwbc.policy.data import heldout_dataset
 from fwbc.policy.train import ACTION_GROUPS, load_policy
 
 CONTACT_S_NM = 1.0
+PRESS_S_NM = 2.0  # a frame presses (the wiping press benchmarks): newest ground-truth s at least this
 
 
-def _contact(batch: dict) -> torch.Tensor:
+def newest_descriptor_s(batch: dict) -> torch.Tensor:
+    """The newest valid ground-truth contact descriptor s (N·m) of each frame of a batch, (B,);
+    −inf where the history holds no valid sample yet."""
     v, m = batch["observation.interaction_gt"], batch["observation.interaction_gt_mask"].bool()
     newest = torch.where(m, torch.arange(m.shape[1]).expand_as(m), -1).max(dim=1).values  # (B,)
     s = v[torch.arange(len(v)), newest.clamp_min(0), 0]
-    return (newest >= 0) & (s >= CONTACT_S_NM)
+    return torch.where(newest >= 0, s, torch.full_like(s, -torch.inf))
+
+
+def presses(item: dict) -> bool:
+    """Does one dataset frame press (its newest ground-truth s ≥ PRESS_S_NM)?"""
+    keys = ("observation.interaction_gt", "observation.interaction_gt_mask")
+    return bool(newest_descriptor_s({k: item[k][None] for k in keys})[0] >= PRESS_S_NM)
+
+
+def _contact(batch: dict) -> torch.Tensor:
+    return newest_descriptor_s(batch) >= CONTACT_S_NM
 
 
 @torch.no_grad()

@@ -589,9 +589,9 @@ class HandoverActor:
     """A sub-skill evaluation: the scripted operator drives (its own actions, executed as in a
     demonstration) until the task has completed `stage` stages (`stage_of()`, set by the caller to
     the loop's stage count) and, with `state`, until the operator has entered that state of its own
-    (e.g. wiping's `wipe`: its first stroke, pressing on the board; `fwbc.teleop`), and from the next
-    15 Hz frame on the policy drives from where the
-    operator left the robot (its executor starts holding the operator's current command). The
+    (e.g. wiping's `wipe`: its first stroke, pressing on the board; `fwbc.teleop`); from the next
+    15 Hz frame on the policy drives from where the operator left the robot (its executor starts
+    holding the operator's current command). The
     loop's observation history, force tokens and memory features run throughout, so at the handover
     the policy sees what it would have seen had it driven; what it is scored on is the stages after
     `stage`. Before the handover the robot is on the demonstrations' path, so the stages the policy
