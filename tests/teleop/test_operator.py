@@ -171,6 +171,20 @@ def test_with_press_at_centre_the_wiping_base_stops_before_the_board_centre_and_
     assert np.abs(st["gt_base_pos"][wiping, 1]).max() < 0.03
 
 
+def test_with_min_passes_the_wiping_operator_wipes_a_clean_board_again_before_it_puts_the_eraser_back():
+    for passes, then in ((1, "to_table"), (2, "to_board")):
+        task, op_cls, sim, wbc, s = start_task("wipe", 6, task_params=(f"min_passes={passes}",))
+        assert task.min_passes == passes
+        op = op_cls(task, wbc)
+        task.dirt[:] = 0.0  # the board is clean after the first pass
+        op.box_i = len(task.stain_boxes()) - 1  # lifting off the last region
+        op.goto("lift_off", 0.0)
+        op.act(1.0, s, sim)
+        assert op.state == then and op.passes == 1
+    with pytest.raises(ValueError, match="min_passes"):
+        start_task("wipe", 6, task_params=("min_passes=4",))
+
+
 def test_the_door_labeller_grasps_where_a_policy_stops_and_follows_the_handle(monkeypatch):
     # the door operator's own approach ends within 1.5 cm below 3 cm/s, which a policy never met: its
     # DAgger labels were "arm home, gripper open" everywhere. As a labeller it starts the grasp 4.5 cm

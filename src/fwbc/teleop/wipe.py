@@ -272,7 +272,8 @@ class WipeOperator(Operator):
                 if self.box_i >= len(boxes):
                     self.passes += 1
                     self.box_i = 0
-                    done = task.cleaned_fraction() >= task.clean_goal or self.passes >= self.max_passes
+                    clean = task.cleaned_fraction() >= task.clean_goal and self.passes >= task.min_passes
+                    done = clean or self.passes >= self.max_passes
                     self.goto("to_table" if done else "to_board", t)
                 else:
                     self.goto("to_board", t)

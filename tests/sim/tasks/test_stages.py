@@ -156,6 +156,18 @@ def test_force_window_accounting():
     assert task.marked
 
 
+def test_the_press_time_is_split_into_below_in_and_above_the_window():
+    task, _ = make_task("wipe", 3, 0)
+    dt = 1 / 200
+    for fn, ticks in ((0.5, 10), (task.min_normal_force_n - 2, 20), (20.0, 40), (task.max_normal_force_n + 5, 60)):
+        for _ in range(ticks):
+            task.force_window(fn, dt)
+    m = task.metrics()
+    assert m["touch_s"] == pytest.approx(120 * dt)  # a graze under 1 N is not a touch
+    assert m["in_window_s"] == pytest.approx(40 * dt)
+    assert m["above_window_s"] == pytest.approx(60 * dt)
+
+
 def test_task_randomisation_ranges():
     leans, dists, ks = [], [], []
     for seed in range(40):

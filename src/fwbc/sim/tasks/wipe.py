@@ -83,6 +83,9 @@ class Wipe(Task):
             "1: the operator's base stops before the board's centre, the arm reaches each stain",
             (0, 1),
         ),
+        # and how often it wipes every region before it judges the board: 1 stops once it is clean
+        # (its own wipes rarely need a second pass, so its demonstrations seldom show one)
+        "min_passes": Param(1.0, 0, 0, "passes", "the operator wipes every region at least this often", (1, 3)),
         **BASE_START_PARAMS,
     }
 
@@ -99,6 +102,7 @@ class Wipe(Task):
             "pick_scatter_m",
             "press_scatter_m",
             "press_at_centre",
+            "min_passes",
         ):
             setattr(self, name, self.draw(name))
         variant = params.variant or "id"
@@ -110,6 +114,7 @@ class Wipe(Task):
         self.dirt0 = self._stains(variant)
         self.dirt = self.dirt0.copy()
         self.excess_s, self.marked, self.max_fn_n, self.fn_now_n, self.fn_felt_n = 0.0, False, 0.0, 0.0, 0.0
+        self.touch_s, self.window_s, self.above_s = 0.0, 0.0, 0.0  # eraser on the board: in all, in, above the window
 
     @property
     def board_mid_z_m(self) -> float:
@@ -222,6 +227,7 @@ class Wipe(Task):
         self.vis_ids = [(m.geom(n).id, n) for n in self._vis_cells]
         self.dirt = self.dirt0.copy()
         self.excess_s, self.marked, self.max_fn_n, self.fn_now_n, self.fn_felt_n = 0.0, False, 0.0, 0.0, 0.0
+        self.touch_s, self.window_s, self.above_s = 0.0, 0.0, 0.0  # eraser on the board: in all, in, above the window
         self._corner_signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=float)
 
     def eraser_pos(self) -> np.ndarray:
@@ -282,6 +288,10 @@ class Wipe(Task):
         window); a sustained excess of `excess_limit_s` marks the board for good."""
         self.fn_now_n = fn
         self.max_fn_n = max(self.max_fn_n, fn)
+        if fn > 1.0:  # the time split of the press, for telling an overshoot from a miss (metrics)
+            self.touch_s += dt
+            self.window_s += dt if fn >= self.min_normal_force_n and fn <= self.max_normal_force_n else 0.0
+            self.above_s += dt if fn > self.max_normal_force_n else 0.0
         self.excess_s = self.excess_s + dt if fn > self.max_normal_force_n else 0.0
         if self.excess_s >= self.excess_limit_s - 1e-9:
             self.marked = True
@@ -319,4 +329,7 @@ class Wipe(Task):
             "stain_family": self.stain_family,
             "board_marked": bool(self.marked),
             "max_normal_force_n": float(self.max_fn_n),
+            "touch_s": float(self.touch_s),
+            "in_window_s": float(self.window_s),
+            "above_window_s": float(self.above_s),
         }
