@@ -190,3 +190,25 @@ def test_wipe_pick_closes_reads_a_close_on_the_eraser_the_latch_and_a_close_on_a
         {"t_s": frame_t, "gripper_held": np.zeros(len(frame_t))},
     )
     assert never["latch_t_s"] is None and never["first_chunk_after_latch_s"] is None and len(never["closes"]) == 1
+
+
+def test_stroke_trace_keeps_the_presses_on_the_board_and_reads_the_raster_rows():
+    import importlib.util
+
+    import numpy as np
+
+    from fwbc.runtime.tasks import make_task
+
+    spec = importlib.util.spec_from_file_location("stroke_trace", BENCHMARKS / "stroke_trace.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    task, _ = make_task("wipe", 3, variant="id")
+    n = 400
+    z = np.where(np.arange(n) < 200, 0.70, 0.74)  # two rows of 1 s each
+    z[:20] = 0.66  # a brush of 0.1 s: no row
+    hand = np.stack([task.face_x(z) - 0.03, np.linspace(0.0, 0.2, n), z], axis=1)
+    force = np.outer(np.full(n, 15.0), -task.face_normal_world())  # 15 N pushing E back off the board
+    hand[300:, 0] -= 0.3  # the same force 30 cm in front of the board: the table, not the board
+    normal_n, touch = mod.board_presses(task, hand, force)
+    assert np.allclose(normal_n, 15.0) and touch[:300].all() and not touch[300:].any()
+    assert mod.raster_rows(hand[touch, 2]) == [70, 74]
