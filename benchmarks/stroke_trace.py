@@ -25,7 +25,6 @@ from fwbc.data.stream import read_stream
 from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.runtime.tasks import make_task
 
-TOUCH_N = 1.0  # as the task's touch_s
 ROW_HOLD_S = 0.3
 NEAR_BOARD_M = 0.08  # E within this of the board's face (the eraser held in front of it)
 
@@ -45,7 +44,7 @@ def board_presses(task, hand_world_m: np.ndarray, force_world_n: np.ndarray) -> 
     eraser's weight is not along it) and whether E presses on the board there."""
     normal_n = -force_world_n @ task.face_normal_world()
     at_board = np.abs(task.face_x(hand_world_m[:, 2]) - hand_world_m[:, 0]) < NEAR_BOARD_M  # not the table, the pick
-    return normal_n, (normal_n > TOUCH_N) & at_board
+    return normal_n, (normal_n > task.touch_n) & at_board
 
 
 def raster_rows(z_m: np.ndarray, hz: float = 200.0) -> list[int]:

@@ -42,6 +42,7 @@ class Wipe(Task):
     board_lean_rad = np.radians(5.0)  # ± per episode, about the board's horizontal (world y) axis
     min_slide_speed_mps = 0.02
     clean_goal = 0.85  # cleaned fraction for the Wiping stage
+    touch_n = 1.0  # normal force above which the eraser counts as on the board (`touch_s`; a graze is not)
     reach_x_m = (0.35, 0.75)
     reach_y_m = 0.15
     lifted_m = 0.02
@@ -83,8 +84,8 @@ class Wipe(Task):
             "1: the operator's base stops before the board's centre, the arm reaches each stain",
             (0, 1),
         ),
-        # and how often it wipes every region before it judges the board: 1 stops once it is clean
-        # (its own wipes rarely need a second pass, so its demonstrations seldom show one)
+        # and how often it wipes every region before it judges the board: 1 stops after the first
+        # pass that leaves it clean, so its demonstrations show a second pass only where that fell short
         "min_passes": Param(1.0, 0, 0, "passes", "the operator wipes every region at least this often", (1, 3)),
         **BASE_START_PARAMS,
     }
@@ -288,14 +289,15 @@ class Wipe(Task):
         window); a sustained excess of `excess_limit_s` marks the board for good."""
         self.fn_now_n = fn
         self.max_fn_n = max(self.max_fn_n, fn)
-        if fn > 1.0:  # the time split of the press, for telling an overshoot from a miss (metrics)
+        inside = self.min_normal_force_n <= fn <= self.max_normal_force_n
+        if fn > self.touch_n:  # the time split of the press, for telling an overshoot from a miss (metrics)
             self.touch_s += dt
-            self.window_s += dt if fn >= self.min_normal_force_n and fn <= self.max_normal_force_n else 0.0
+            self.window_s += dt if inside else 0.0
             self.above_s += dt if fn > self.max_normal_force_n else 0.0
         self.excess_s = self.excess_s + dt if fn > self.max_normal_force_n else 0.0
         if self.excess_s >= self.excess_limit_s - 1e-9:
             self.marked = True
-        return self.min_normal_force_n <= fn <= self.max_normal_force_n
+        return inside
 
     def update_visuals(self, sim) -> None:
         k = round(VIS_CELL_M / CELL_M)
