@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
+from scipy.spatial.transform import Rotation
 
 from fwbc.control.wbc import WBC
 from fwbc.data.stream import read_stream
@@ -32,11 +32,8 @@ NEAR_BOARD_M = 0.08  # E within this of the board's face (the eraser held in fro
 def hand_world(wbc: WBC, st) -> np.ndarray:
     """E position in the world (m), per tick: FK of the measured arm joints placed by the true base pose."""
     e_b = wbc.ee_positions_body(np.asarray(st["arm_q"], float))
-    out = np.empty_like(e_b)
-    for i, (q, p) in enumerate(zip(st["gt_base_quat_wxyz"], st["gt_base_pos"], strict=True)):
-        rot = pin.Quaternion(float(q[0]), float(q[1]), float(q[2]), float(q[3])).toRotationMatrix()
-        out[i] = np.asarray(p, float) + rot @ e_b[i]
-    return out
+    base_rot = Rotation.from_quat(np.asarray(st["gt_base_quat_wxyz"], float), scalar_first=True)
+    return np.asarray(st["gt_base_pos"], float) + base_rot.apply(e_b)
 
 
 def board_presses(task, hand_world_m: np.ndarray, force_world_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
