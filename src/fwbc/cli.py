@@ -13,6 +13,11 @@ from fwbc.sim.config import PROFILES
 
 TE_HELP = "ACT's temporal ensembling with decay M (a chunk every frame; ACT uses 0.01)"
 ARM_SPEED_HELP = "cap each executed arm joint target's speed at RAD_S (a chunk switch becomes a ramp)"
+ARM_FROM_POSE_MODES = ("never", "until_held", "always")  # fwbc.runtime.actors's (the CLI imports no runtime)
+ARM_FROM_POSE_HELP = (
+    "arm joint targets from the chunk's E pose through the WBC's IK: always, or until_held (while the "
+    "gripper has not held anything: reach from the pose, contact from the joint targets); default never"
+)
 HANDOVER_HELP = "the scripted operator drives until K stages are done, then the policy (a sub-skill evaluation)"
 HANDOVER_STATE_HELP = (
     "and until the operator enters this state of its own, e.g. wiping's wipe (its first stroke on the board)"
@@ -114,6 +119,7 @@ def _rollout(args: argparse.Namespace) -> int:
         rtc=args.rtc,
         temporal_ensemble=args.temporal_ensemble,
         arm_speed_limit_rps=args.arm_speed_limit,
+        arm_from_pose=args.arm_from_pose,
         api_key=_read_api_key(args.api_key_file),
         faults=args.fault,
         noise_scale=args.noise_scale,
@@ -224,6 +230,7 @@ def _bench_success(args: argparse.Namespace) -> int:
             "temporal_ensemble": args.temporal_ensemble,
             "latency_ms": args.latency_ms,
             "arm_speed_limit_rps": args.arm_speed_limit,
+            "arm_from_pose": args.arm_from_pose,
             "handover_stage": args.handover_stage,
             "handover_state": args.handover_state,
         },
@@ -530,6 +537,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--rtc", action="store_true", help="real-time chunking (LeRobot's RTC guidance)")
     ro.add_argument("--temporal-ensemble", type=float, default=None, metavar="M", help=TE_HELP)
     ro.add_argument("--arm-speed-limit", type=float, default=None, metavar="RAD_S", help=ARM_SPEED_HELP)
+    ro.add_argument("--arm-from-pose", default="never", choices=ARM_FROM_POSE_MODES, help=ARM_FROM_POSE_HELP)
     ro.add_argument("--handover-stage", type=int, default=None, metavar="K", help=HANDOVER_HELP)
     ro.add_argument("--handover-state", default=None, metavar="STATE", help=HANDOVER_STATE_HELP)
     ro.add_argument("--api-key-file", default=None, help="API key for a ws:// policy server")
@@ -586,6 +594,9 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument("--temporal-ensemble", type=float, default=None, metavar="M", help=TE_HELP + ", every policy row")
     bs.add_argument(
         "--arm-speed-limit", type=float, default=None, metavar="RAD_S", help=ARM_SPEED_HELP + ", every policy row"
+    )
+    bs.add_argument(
+        "--arm-from-pose", default=None, choices=ARM_FROM_POSE_MODES, help=ARM_FROM_POSE_HELP + ", every policy row"
     )
     bs.add_argument("--handover-stage", type=int, default=None, metavar="K", help=HANDOVER_HELP + ", every policy row")
     bs.add_argument("--handover-state", default=None, metavar="STATE", help=HANDOVER_STATE_HELP)

@@ -258,3 +258,35 @@ def test_a_handover_at_an_operator_state_waits_for_the_operator_to_enter_it(tmp_
     task, op_cls, sim, wbc, _ = start_task("wipe", 1)
     with pytest.raises(ValueError, match="not one of the operator's"):
         HandoverActor(OperatorActor(op_cls(task, wbc), sim, wbc), None, 2, "wiping")
+
+
+def test_arm_targets_from_the_chunk_pose_follow_the_ik_until_the_gripper_holds():
+    from fwbc.cli import ARM_FROM_POSE_MODES as CLI_MODES
+    from fwbc.control.action import executed_action
+    from fwbc.runtime.actors import ARM_FROM_POSE_MODES
+
+    assert CLI_MODES == ARM_FROM_POSE_MODES
+    wbc = WBC()
+    home = np.array([0.0, -1.1, 2.0, 0.0, -0.9, 0.0])
+    # a reach: the arm targets move 0.6 rad from the measured joints over the chunk; the chunk's joint
+    # dims are wrong on purpose (0), its E-pose dims are the FK of the reach
+    reach = home + np.linspace(0.0, 1.0, 15)[:, None] * np.array([0.3, 0.6, -0.6, 0.2, -0.4, 0.3])
+    chunk = np.stack([executed_action(q, 0.04, np.zeros(3), wbc) for q in reach]).astype(np.float64)
+    chunk[:, 0:6] = 0.0
+    spec = PolicySpec("pi05_force", None, (), 16, 16, 15, 15, 15, "none")
+
+    def first_targets(mode, held):
+        actor = PolicyActor(lambda obs: chunk, spec, WBC(), 0.04, latency_s=0.0, arm_from_pose=mode)
+        actor.reset(np.zeros(N_ACTION))
+        obs = PolicyObservation(0.0, 0, np.r_[home, np.zeros(10)].astype(np.float32), "", memory={"gripper_held": held})
+        actor.tick(0, 0.0, None, obs)
+        return actor.exec.active.actions
+
+    for mode, held in (("until_held", 0.0), ("always", 1.0)):
+        got = first_targets(mode, held)
+        assert np.max(np.abs(got[:, 0:6] - reach)) < 1e-4  # the IK of the pose recovers the reach
+        assert np.array_equal(got[:, 6:], chunk[:, 6:])  # gripper, base and pose untouched
+    assert np.array_equal(first_targets("until_held", 1.0), chunk)  # holding: the joint targets drive
+    assert np.array_equal(first_targets("never", 0.0), chunk)
+    with pytest.raises(ValueError, match="arm_from_pose"):
+        PolicyActor(lambda obs: chunk, spec, WBC(), 0.04, arm_from_pose="sometimes")

@@ -50,6 +50,7 @@ INFERENCE_SETTINGS = (
     "temporal_ensemble",
     "latency_ms",
     "arm_speed_limit_rps",
+    "arm_from_pose",
     "handover_stage",
     "handover_state",
 )
@@ -125,7 +126,7 @@ def run_trial(
     """One closed-loop trial → its record (stage reached, per-stage flags, fell, metrics).
     `max_seconds` shortens the task's time limit (smoke runs); None keeps it. `inference`: the
     policy's execution settings (`n_action_steps`, `noise_scale`, `rtc`, `temporal_ensemble`,
-    `arm_speed_limit_rps`, `latency_ms` — a fixed inference latency in sim time, which makes the trial
+    `arm_speed_limit_rps`, `arm_from_pose`, `latency_ms` — a fixed inference latency in sim time, which makes the trial
     independent of how loaded the machine is; by default the measured wall time of each query;
     `fwbc.runtime.episode.rollout`),
     the same for every policy variant; None keeps each checkpoint's own."""

@@ -28,6 +28,12 @@ from fwbc.runtime.spec import PolicySpec, PolicySpecError, check_compatible
 BASE_DIMS = slice(7, 10)  # the nominal base command (vx, vy, ωz) in the 16-D action
 ARM_DIMS = slice(0, 6)  # the arm joint targets (rad) in the 16-D action
 GRIPPER_DIM = 6  # the gripper stroke target (m) in the 16-D action
+EE_DIMS = slice(10, 16)  # the E pose in B the arm targets give (m, axis-angle rad) in the 16-D action
+# where the executed arm joint targets come from: the chunk's joint targets (`never`), or the chunk's
+# E pose through the WBC's IK (`always`, or `until_held`: while the loop's gripper_held memory reads
+# 0 at the chunk's observation — free-space reaching from the pose, contact from the joint targets)
+ARM_FROM_POSE_MODES = ("never", "until_held", "always")
+ARM_FROM_POSE_IK_ITERATIONS = 10  # per action, warm-started from the previous one (≤ 1e-4 rad off on the data)
 
 
 @dataclass
@@ -459,8 +465,12 @@ class PolicyActor:
         n_action_steps: int | None = None,
         temporal_ensemble: float | None = None,
         arm_speed_limit_rps: float | None = None,
+        arm_from_pose: str = "never",
     ):
         self.infer, self.spec, self.wbc, self.stroke_m = infer, spec, wbc, stroke_m
+        if arm_from_pose not in ARM_FROM_POSE_MODES:
+            raise ValueError(f"arm_from_pose must be one of {', '.join(ARM_FROM_POSE_MODES)}, got {arm_from_pose!r}")
+        self.arm_from_pose = arm_from_pose
         self.latency_s = latency_s
         if arm_speed_limit_rps is not None and not (math.isfinite(arm_speed_limit_rps) and arm_speed_limit_rps > 0):
             raise ValueError(f"arm_speed_limit_rps must be a positive number, got {arm_speed_limit_rps}")
@@ -496,6 +506,8 @@ class PolicyActor:
                 chunk = None
                 self.last_event = f"policy query failed: {type(e).__name__}: {e}"
             wall = time.perf_counter() - t0
+            if chunk is not None and self._pose_drives(obs):
+                chunk = self._arm_from_pose(chunk, obs.state[ARM_DIMS])
             if chunk is not None:
                 lat = wall if self.latency_s is None else float(self.latency_s)
                 stall_s = self.infer.extra_latency_s(t_s) if hasattr(self.infer, "extra_latency_s") else 0.0
@@ -526,6 +538,26 @@ class PolicyActor:
             self._arm_sent = a[ARM_DIMS].copy()
         cmd = action_to_command(a, self.wbc, self.stroke_m)
         return TickCommand(cmd, cmd.base_vel_cmd.copy(), "policy", np.zeros(3), source)
+
+    def _pose_drives(self, obs: PolicyObservation) -> bool:
+        if self.arm_from_pose == "until_held":
+            return float(obs.memory.get("gripper_held", 0.0)) < 0.5
+        return self.arm_from_pose == "always"
+
+    def _arm_from_pose(self, chunk: np.ndarray, arm_q_meas: np.ndarray) -> np.ndarray:
+        """The chunk with its arm joint targets replaced by the IK of its E poses, warm-started from
+        the measured arm joints of the chunk's observation. A chunk of the wrong shape or with a
+        non-finite pose is returned as it is (the executor refuses or holds it)."""
+        if chunk.ndim != 2 or chunk.shape[1] != N_ACTION or not np.all(np.isfinite(chunk[:, EE_DIMS])):
+            return chunk
+        import pinocchio as pin
+
+        out, q = chunk.copy(), np.asarray(arm_q_meas, np.float64)
+        for i, ee in enumerate(chunk[:, EE_DIMS]):
+            quat = pin.Quaternion(pin.exp3(ee[3:]))
+            q = self.wbc.solve_arm_ik(q, ee[:3], [quat.w, quat.x, quat.y, quat.z], ARM_FROM_POSE_IK_ITERATIONS)
+            out[i, ARM_DIMS] = q
+        return out
 
 
 @dataclass(frozen=True)

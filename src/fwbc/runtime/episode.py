@@ -299,6 +299,7 @@ def rollout(
     task_params=(),
     estimator_factory=None,
     arm_speed_limit_rps: float | None = None,
+    arm_from_pose: str = "never",
     handover_stage: int | None = None,
     handover_state: str | None = None,
 ) -> dict:
@@ -342,6 +343,7 @@ def rollout(
         n_action_steps=n_action_steps,
         temporal_ensemble=temporal_ensemble,
         arm_speed_limit_rps=arm_speed_limit_rps,
+        arm_from_pose=arm_from_pose,
     )
     handover = handover_stage is not None or bool(handover_state)
     if handover:
@@ -379,6 +381,7 @@ def rollout(
         "rtc": bool(getattr(infer, "rtc", False)),
         "temporal_ensemble": temporal_ensemble,
         "arm_speed_limit_rps": arm_speed_limit_rps,
+        "arm_from_pose": arm_from_pose,
         **(
             {"handover_stage": handover_stage, "handover_state": handover_state, "handover_s": actor.handover_s}
             if handover
