@@ -13,7 +13,7 @@ from fwbc.sim.config import PROFILES
 
 TE_HELP = "ACT's temporal ensembling with decay M (a chunk every frame; ACT uses 0.01)"
 ARM_SPEED_HELP = "cap each executed arm joint target's speed at RAD_S (a chunk switch becomes a ramp)"
-ARM_FROM_POSE_MODES = ("never", "until_held", "always")  # fwbc.runtime.actors's (the CLI imports no runtime)
+ARM_FROM_POSE_MODES = ("never", "until_held", "always")  # as fwbc.runtime.actors' (a test checks it)
 ARM_FROM_POSE_HELP = (
     "arm joint targets from the chunk's E pose through the WBC's IK: always, or until_held (while the "
     "gripper has not held anything: reach from the pose, contact from the joint targets); default never"

@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from fwbc.control.action import executed_action
 from fwbc.control.wbc import WBC, WBCCommand
@@ -33,7 +34,7 @@ EE_DIMS = slice(10, 16)  # the E pose in B the arm targets give (m, axis-angle r
 # E pose through the WBC's IK (`always`, or `until_held`: while the loop's gripper_held memory reads
 # 0 at the chunk's observation — free-space reaching from the pose, contact from the joint targets)
 ARM_FROM_POSE_MODES = ("never", "until_held", "always")
-ARM_FROM_POSE_IK_ITERATIONS = 10  # per action, warm-started from the previous one (≤ 1e-4 rad off on the data)
+ARM_FROM_POSE_IK_ITERATIONS = 10  # per action, warm-started from the previous one (≤ 1e-4 rad off on the test's reach)
 
 
 @dataclass
@@ -550,8 +551,6 @@ class PolicyActor:
         non-finite pose is returned as it is (the executor refuses or holds it)."""
         if chunk.ndim != 2 or chunk.shape[1] != N_ACTION or not np.all(np.isfinite(chunk[:, EE_DIMS])):
             return chunk
-        import pinocchio as pin
-
         out, q = chunk.copy(), np.asarray(arm_q_meas, np.float64)
         for i, ee in enumerate(chunk[:, EE_DIMS]):
             quat = pin.Quaternion(pin.exp3(ee[3:]))
