@@ -73,3 +73,22 @@ def test_rollout_without_policy_or_replay_and_bench_with_bad_variant_are_clear_e
     assert "no finished episode 3" in capsys.readouterr().err
     assert main(["bench", "operator", "--variants", "bogus", "--seeds", "1-1", "--json", str(tmp_path / "b.json")]) == 2
     assert "unknown variant" in capsys.readouterr().err
+
+
+def test_a_wiping_rollout_repeats_the_bench_trial_of_its_seed(tmp_path):
+    # the bench draws wiping's stains per seed (1 : 2 in- : out-of-domain); a rollout of the same seed
+    # without --variant must build that same world, or a trace of "trial S" shows another episode
+    import json
+
+    from fwbc.eval.success_bench import run_trial, stain_family
+
+    for seed in (33000, 33001):
+        out = tmp_path / str(seed)
+        argv = ["rollout", "--policy", "tiny_estimated", "--task", "wipe", "--seed", str(seed), "--out", str(out)]
+        assert main([*argv, "--max-seconds", "0.2", "--latency-ms", "70", "--quiet"]) == 0
+        meta = json.loads((out / "rollout_ep_000000.json").read_text())
+        policies = {"estimated": "tiny_estimated"}
+        rec = run_trial("fi", "wipe", seed, policies, max_seconds=0.2, inference={"latency_ms": 70})
+        assert meta["metrics"]["stain_family"] == rec["metrics"]["stain_family"] == stain_family(seed)
+        assert meta["task_values"] == rec["task_values"]
+    assert stain_family(33000) == "id" and stain_family(33001) == "ood"

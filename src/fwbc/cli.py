@@ -95,6 +95,16 @@ def _collect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rollout_variant(args: argparse.Namespace) -> str:
+    """--variant, or the bench's for the seed (its wiping stain family), so that `fwbc rollout --seed S`
+    replays trial S of `fwbc bench success` (same policy settings) rather than another world."""
+    if args.variant is not None:
+        return args.variant
+    from fwbc.eval.success_bench import stain_family
+
+    return stain_family(args.seed) if args.task == "wipe" else ""
+
+
 def _rollout(args: argparse.Namespace) -> int:
     import json
 
@@ -114,7 +124,7 @@ def _rollout(args: argparse.Namespace) -> int:
         latency_ms=args.latency_ms,
         max_seconds=args.max_seconds,
         n_action_steps=args.n_action_steps,
-        variant=args.variant,
+        variant=_rollout_variant(args),
         progress=not args.quiet,
         rtc=args.rtc,
         temporal_ensemble=args.temporal_ensemble,
@@ -533,7 +543,12 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--latency-ms", type=float, default=None, help="inference latency in sim time (default: measured)")
     ro.add_argument("--max-seconds", type=float, default=None, help="default: the task's time limit")
     ro.add_argument("--n-action-steps", type=int, default=None, help="actions executed per chunk (default: config)")
-    ro.add_argument("--variant", default="", help="task variant, e.g. wipe stains: id, ood")
+    ro.add_argument(
+        "--variant",
+        default=None,
+        help="task variant, e.g. wipe stains: id, ood (default: the one `fwbc bench success` gives the seed,"
+        " so a rollout repeats that bench trial; wipe: id when seed %% 3 == 0, else ood)",
+    )
     ro.add_argument("--rtc", action="store_true", help="real-time chunking (LeRobot's RTC guidance)")
     ro.add_argument("--temporal-ensemble", type=float, default=None, metavar="M", help=TE_HELP)
     ro.add_argument("--arm-speed-limit", type=float, default=None, metavar="RAD_S", help=ARM_SPEED_HELP)

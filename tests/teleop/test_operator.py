@@ -171,6 +171,34 @@ def test_with_press_at_centre_the_wiping_base_stops_before_the_board_centre_and_
     assert np.abs(st["gt_base_pos"][wiping, 1]).max() < 0.03
 
 
+def test_with_carry_at_centre_the_wiping_hand_rides_at_the_board_mid_height_and_still_wipes(tmp_path):
+    import pinocchio as pin
+
+    from fwbc.control.wbc import WBC
+    from fwbc.data.stream import read_stream
+
+    # seed 10's one stain region is centred 8.5 cm below the board's mid height: the default carry rides there
+    params = ("press_at_centre=1", "carry_at_centre=1")
+    task, *_ = start_task("wipe", 10, task_params=params)
+    (_, _, z0, z1), mid = task.stain_boxes()[0], task.board_mid_z_m
+    assert task.carry_at_centre == 1.0 and abs((z0 + z1) / 2 - mid) > 0.06
+    rec = run_episode("wipe", 0, 10, tmp_path, cameras=False, task_params=params)
+    assert rec.stage >= 3, rec.stage_times_s  # the arm moves to the stain at the board and wipes it
+    st = read_stream(tmp_path / rec.stream)
+    wbc = WBC()
+    # on the way to the board (after the pick, the base past 0.4 m and moving, nothing touched yet)
+    speed = np.linalg.norm(st["gt_base_vel"][:, :2], axis=1)
+    touched = np.cumsum(st["gt_wrench_ee"][:, 0] < -5.0) > 0
+    way = np.flatnonzero((st["stage"] == 2) & (st["gt_base_pos"][:, 0] > 0.4) & (speed > 0.1) & ~touched)
+    assert len(way) > 100
+    z = []
+    for i in way:
+        q = st["gt_base_quat_wxyz"][i]
+        rot = pin.Quaternion(float(q[0]), float(q[1]), float(q[2]), float(q[3])).toRotationMatrix()
+        z.append((st["gt_base_pos"][i] + rot @ wbc.ee_pose_body(st["arm_q"][i]).translation)[2])
+    assert abs(np.median(z) - mid) < 0.02, (np.median(z), mid)
+
+
 def test_with_min_passes_the_wiping_operator_wipes_a_clean_board_again_before_it_puts_the_eraser_back():
     for passes, then in ((1, "to_table"), (2, "to_board")):
         task, op_cls, sim, wbc, s = start_task("wipe", 6, task_params=(f"min_passes={passes}",))

@@ -195,7 +195,8 @@ class WipeOperator(Operator):
             if pos[1] > 0.3 and pos[0] < goal[0] - 0.05:  # clear of the side table first
                 goal = np.array([pos[0], 0.25])
             u, dist = self.drive_to(sim, goal, 0.0)
-            ee_b = np.array([self.board_reach_m - 0.08, 0.0, zc - float(base_pose(sim)[0][2])])
+            carry_z = task.board_mid_z_m if task.carry_at_centre else zc  # the hand's height on the way
+            ee_b = np.array([self.board_reach_m - 0.08, 0.0, carry_z - float(base_pose(sim)[0][2])])
             speed = np.linalg.norm(sim.data.qvel[0:2])
             # a region within the arm's lateral reach of where the base already stands: no base move
             in_reach = abs(pos[0] - goal[0]) < 0.03 and abs(pos[1] - base_y) < self.lateral_reach_m

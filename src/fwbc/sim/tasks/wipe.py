@@ -84,6 +84,17 @@ class Wipe(Task):
             "1: the operator's base stops before the board's centre, the arm reaches each stain",
             (0, 1),
         ),
+        # and its hand's height on the way: 1 carries the eraser at the board's mid height whatever the
+        # stain, so the one stain-dependent move before the press is the hand's, made at the board
+        # where the hand camera sees the stain (docs/policy.md)
+        "carry_at_centre": Param(
+            0.0,
+            0,
+            0,
+            "flag",
+            "1: the operator carries the eraser at the board's mid height, then moves it to the stain at the board",
+            (0, 1),
+        ),
         # and how often it wipes every region before it judges the board: 1 stops after the first
         # pass that leaves it clean, so its demonstrations show a second pass only where that fell short
         "min_passes": Param(1.0, 0, 0, "passes", "the operator wipes every region at least this often", (1, 3)),
@@ -103,6 +114,7 @@ class Wipe(Task):
             "pick_scatter_m",
             "press_scatter_m",
             "press_at_centre",
+            "carry_at_centre",
             "min_passes",
         ):
             setattr(self, name, self.draw(name))
