@@ -18,7 +18,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from fwbc.control.wbc import WBC
 from fwbc.data.stream import read_stream
@@ -27,13 +26,6 @@ from fwbc.runtime.tasks import make_task
 
 ROW_HOLD_S = 0.3
 NEAR_BOARD_M = 0.08  # E within this of the board's face (the eraser held in front of it)
-
-
-def hand_world(wbc: WBC, st) -> np.ndarray:
-    """E position in the world (m), per tick: FK of the measured arm joints placed by the true base pose."""
-    e_b = wbc.ee_positions_body(np.asarray(st["arm_q"], float))
-    base_rot = Rotation.from_quat(np.asarray(st["gt_base_quat_wxyz"], float), scalar_first=True)
-    return np.asarray(st["gt_base_pos"], float) + base_rot.apply(e_b)
 
 
 def board_presses(task, hand_world_m: np.ndarray, force_world_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -54,7 +46,7 @@ def trace(folder: Path, wbc: WBC) -> dict:
     meta = json.loads((folder / "rollout_ep_000000.json").read_text())
     task, _ = make_task("wipe", int(meta["seed"]), variant=meta["metrics"]["stain_family"])
     st = read_stream(folder / "stream" / "ep_000000.parquet")
-    e = hand_world(wbc, st)
+    e = wbc.ee_positions_world(st["arm_q"], st["gt_base_pos"], st["gt_base_quat_wxyz"])
     force_n, touch = board_presses(task, e, np.asarray(st["gt_wrench_ee"], float)[:, :3])
     policy = np.asarray(st["action_source"]).astype(str) != "operator"
     rows = raster_rows(e[touch, 2])

@@ -142,3 +142,19 @@ def test_ee_positions_body_is_the_forward_kinematics_of_every_joint_vector():
     for idx in np.ndindex(2, 2):
         np.testing.assert_allclose(p[idx], wbc.ee_pose_body(q[idx]).translation)
     assert not np.allclose(p[0, 0], p[0, 1])  # different joints, different hands
+
+
+def test_ee_positions_world_place_the_body_frame_hand_by_the_base_pose():
+    import pinocchio as pin
+
+    wbc = WBC()
+    q = np.stack([HOME_ARM_Q_RAD, HOME_ARM_Q_RAD + 0.3])
+    base = np.array([[0.5, -0.2, 0.45], [1.0, 0.3, 0.5]])
+    yaw = np.array([0.0, np.pi / 2])
+    quat = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], axis=1)  # wxyz about z
+    e = wbc.ee_positions_world(q, base, quat)
+    for i in range(2):
+        world_from_b = pin.SE3(pin.Quaternion(*quat[i]).toRotationMatrix(), base[i])  # (w, x, y, z)
+        np.testing.assert_allclose(e[i], (world_from_b * wbc.ee_pose_body(q[i])).translation, atol=1e-12)
+    e_b = wbc.ee_pose_body(q[1]).translation  # a quarter turn: B's x is the world's y
+    np.testing.assert_allclose(e[1], base[1] + [-e_b[1], e_b[0], e_b[2]], atol=1e-12)

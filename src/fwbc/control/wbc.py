@@ -330,3 +330,11 @@ class WBC:
         q = np.asarray(arm_q, float)
         flat = q.reshape(-1, 6)
         return np.array([self.ee_pose_body(x).translation for x in flat]).reshape(*q.shape[:-1], 3)
+
+    def ee_positions_world(self, arm_q: np.ndarray, base_pos_m: np.ndarray, base_quat_wxyz: np.ndarray) -> np.ndarray:
+        """E positions in the world (m), (N, 3): the FK in B of (N, 6) arm joints placed by the base
+        poses (N, 3) and (N, 4) wxyz — e.g. a stream's measured joints and true base pose."""
+        from scipy.spatial.transform import Rotation
+
+        rot = Rotation.from_quat(np.asarray(base_quat_wxyz, float).reshape(-1, 4), scalar_first=True)
+        return np.asarray(base_pos_m, float).reshape(-1, 3) + rot.apply(self.ee_positions_body(arm_q).reshape(-1, 3))
