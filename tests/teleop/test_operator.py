@@ -172,8 +172,6 @@ def test_with_press_at_centre_the_wiping_base_stops_before_the_board_centre_and_
 
 
 def test_with_carry_at_centre_the_wiping_hand_rides_at_the_board_mid_height_and_still_wipes(tmp_path):
-    import pinocchio as pin
-
     from fwbc.control.wbc import WBC
     from fwbc.data.stream import read_stream
 
@@ -191,11 +189,7 @@ def test_with_carry_at_centre_the_wiping_hand_rides_at_the_board_mid_height_and_
     touched = np.cumsum(st["gt_wrench_ee"][:, 0] < -5.0) > 0
     way = np.flatnonzero((st["stage"] == 2) & (st["gt_base_pos"][:, 0] > 0.4) & (speed > 0.1) & ~touched)
     assert len(way) > 100
-    z = []
-    for i in way:
-        q = st["gt_base_quat_wxyz"][i]
-        rot = pin.Quaternion(float(q[0]), float(q[1]), float(q[2]), float(q[3])).toRotationMatrix()
-        z.append((st["gt_base_pos"][i] + rot @ wbc.ee_pose_body(st["arm_q"][i]).translation)[2])
+    z = wbc.ee_positions_world(st["arm_q"][way], st["gt_base_pos"][way], st["gt_base_quat_wxyz"][way])[:, 2]
     assert abs(np.median(z) - mid) < 0.02, (np.median(z), mid)
 
 
