@@ -182,6 +182,20 @@ def geoms_of_body(m: mujoco.MjModel, body: str) -> np.ndarray:
     return np.flatnonzero(m.geom_bodyid == m.body(body).id)
 
 
+def aim_camera(m: mujoco.MjModel, name: str, pos_m, look_at_m, fovy_deg: float) -> None:
+    """Move a world camera of the model to `pos_m` (world frame), looking at `look_at_m` with the
+    world's z up in the image. MuJoCo cameras look along their −z axis with +y up."""
+    pos, forward = np.asarray(pos_m, float), np.asarray(look_at_m, float) - np.asarray(pos_m, float)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    rot = np.stack([right, np.cross(right, forward), -forward], axis=1)  # columns: camera x, y, z in world
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.flatten())
+    cid = m.camera(name).id
+    m.cam_pos[cid], m.cam_quat[cid], m.cam_fovy[cid] = pos, quat, fovy_deg
+
+
 def touching(sim: SimRobot, geoms_a: np.ndarray, geoms_b: np.ndarray) -> bool:
     d = sim.data
     n = d.ncon

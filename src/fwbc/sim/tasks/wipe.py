@@ -17,7 +17,16 @@ from __future__ import annotations
 import numpy as np
 
 from fwbc.robot.mjcf import WORLD_GEOM
-from fwbc.sim.tasks.base import BASE_START_PARAMS, Param, Task, any_finger_touch, geoms_of_body, grasped, world_to_base
+from fwbc.sim.tasks.base import (
+    BASE_START_PARAMS,
+    Param,
+    Task,
+    aim_camera,
+    any_finger_touch,
+    geoms_of_body,
+    grasped,
+    world_to_base,
+)
 
 CELL_M = 0.02
 VIS_CELL_M = 0.04
@@ -98,6 +107,19 @@ class Wipe(Task):
         # and how often it wipes every region before it judges the board: 1 stops after the first
         # pass that leaves it clean, so its demonstrations show a second pass only where that fell short
         "min_passes": Param(1.0, 0, 0, "passes", "the operator wipes every region at least this often", (1, 3)),
+        # where the third-person camera stands: at the operator's stop before the board the base camera
+        # sees the board below the stain (its top edge ≈ 0.6 m there; the stains are drawn 0.6–0.9 m)
+        # and the hand camera mostly the eraser, so the robot's default scene camera, aimed at the
+        # start, leaves a policy blind to the stain while it presses. 1 puts it behind the robot's
+        # right shoulder, aimed at the board: the board, the stain and the hand on it stay in view.
+        "board_camera": Param(
+            0.0,
+            0,
+            0,
+            "flag",
+            "1: the third-person camera looks at the board from behind the robot's right (0: the robot's default)",
+            (0, 1),
+        ),
         **BASE_START_PARAMS,
     }
 
@@ -116,6 +138,7 @@ class Wipe(Task):
             "press_at_centre",
             "carry_at_centre",
             "min_passes",
+            "board_camera",
         ):
             setattr(self, name, self.draw(name))
         variant = params.variant or "id"
@@ -242,6 +265,9 @@ class Wipe(Task):
         self.excess_s, self.marked, self.max_fn_n, self.fn_now_n, self.fn_felt_n = 0.0, False, 0.0, 0.0, 0.0
         self.touch_s, self.window_s, self.above_s = 0.0, 0.0, 0.0  # eraser on the board: in all, in, above the window
         self._corner_signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=float)
+        if self.board_camera:  # fixed in the world (a lab camera), aimed at the board's nominal place
+            bx = self.nominal_board_x_m
+            aim_camera(m, "third", pos_m=(bx - 0.65, -0.5, 1.25), look_at_m=(bx + 0.02, 0.0, 0.72), fovy_deg=75.0)
 
     def eraser_pos(self) -> np.ndarray:
         return self.sim.data.xpos[self.eraser_body].copy()
