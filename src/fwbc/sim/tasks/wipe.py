@@ -108,10 +108,10 @@ class Wipe(Task):
         # pass that leaves it clean, so its demonstrations show a second pass only where that fell short
         "min_passes": Param(1.0, 0, 0, "passes", "the operator wipes every region at least this often", (1, 3)),
         # where the third-person camera stands: at the operator's stop before the board the base camera
-        # sees the board below the stain (its top edge ≈ 0.6 m there; the stains are drawn 0.6–0.9 m)
-        # and the hand camera mostly the eraser, so the robot's default scene camera, aimed at the
-        # start, leaves a policy blind to the stain while it presses. 1 puts it behind the robot's
-        # right shoulder, aimed at the board: the board, the stain and the hand on it stay in view.
+        # sees only the board's lower part (none of a stain at 0.67–0.77 m, tests/sim/tasks/test_wipe.py)
+        # and the hand camera mostly the eraser; the robot's default scene camera, aimed at the start,
+        # barely sees the board. 1 puts it behind the robot's right shoulder, aimed at the board: the
+        # board, the stain and the hand on it stay in view.
         "board_camera": Param(
             0.0,
             0,
