@@ -212,3 +212,58 @@ def test_stroke_trace_keeps_the_presses_on_the_board_and_reads_the_raster_rows()
     normal_n, touch = mod.board_presses(task, hand, force)
     assert np.allclose(normal_n, 15.0) and touch[:300].all() and not touch[300:].any()
     assert mod.raster_rows(hand[touch, 2]) == [70, 74]
+
+
+def _load(name: str):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _wipe_trial(seed: int, cleaned: float, peak_n: float, stages=(1, 1, 0, 0, 0)) -> dict:
+    m = {"cleaned_fraction": cleaned, "board_marked": 0.0, "max_normal_force_n": peak_n}
+    m.update(touch_s=2.0 if peak_n > 1 else 0.0, in_window_s=1.0 if peak_n > 1 else 0.0)
+    return {"variant": "fi", "task": "wipe", "seed": seed, "stages": list(stages), "fell": False, "metrics": m}
+
+
+def _write(path: Path, trials: list[dict]) -> Path:
+    import json
+
+    path.mkdir(parents=True, exist_ok=True)
+    (path / "trials.jsonl").write_text("".join(json.dumps(t) + "\n" for t in trials))
+    return path
+
+
+def test_paired_records_pairs_by_common_seed_and_pools_over_pairs(tmp_path):
+    pr = _load("paired_records")
+    c0 = _write(tmp_path / "c0", [_wipe_trial(1, 0.1, 0.0), _wipe_trial(2, 0.2, 40.0), _wipe_trial(3, 0.0, 0.0)])
+    n0 = _write(tmp_path / "n0", [_wipe_trial(1, 0.3, 20.0), _wipe_trial(2, 0.2, 40.0)])  # seed 3 missing: unpaired
+    c1 = _write(tmp_path / "c1", [_wipe_trial(1, 0.5, 30.0), _wipe_trial(2, 0.5, 30.0)])
+    n1 = _write(tmp_path / "n1", [_wipe_trial(1, 0.5, 30.0), _wipe_trial(2, 0.9, 30.0, stages=(1, 1, 1, 0, 0))])
+    out = pr.paired([(str(c0), str(n0)), (str(c1), str(n1))])
+    p0, p1 = out["pairs"]
+    assert p0["n_seeds"] == 2
+    assert abs(p0["metrics"]["cleaned"]["diff"] - 0.1) < 1e-12  # (+0.2 + 0) / 2
+    assert p0["metrics"]["touched"]["diff"] == 0.5 and p0["metrics"]["peak_n"]["diff"] == 10.0
+    assert p1["metrics"]["stage3"]["diff"] == 0.5 and p1["metrics"]["stage3"]["new_mean"] == 0.5
+    lo, hi = out["pooled"]["cleaned"]["ci95"]
+    assert abs(out["pooled"]["cleaned"]["diff"] - 0.15) < 1e-12 and lo <= 0.15 <= hi
+    assert out["pooled"]["cleaned"]["n_trials"] == 4
+
+
+def test_paired_records_refuses_truncated_or_disjoint_records(tmp_path):
+    import pytest
+
+    pr = _load("paired_records")
+    a = _write(tmp_path / "a", [_wipe_trial(1, 0.1, 0.0)])
+    b = _write(tmp_path / "b", [_wipe_trial(2, 0.1, 0.0)])
+    with pytest.raises(ValueError, match="no seed in common"):
+        pr.paired([(str(a), str(b))])
+    (b / "trials.jsonl").write_text((b / "trials.jsonl").read_text()[:-20])
+    with pytest.raises(ValueError, match="truncated"):
+        pr.read_record(b)
+    with pytest.raises(FileNotFoundError):
+        pr.read_record(tmp_path / "nothing")
