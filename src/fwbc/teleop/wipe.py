@@ -52,6 +52,10 @@ class WipeOperator(Operator):
     # normal, and sideways within `lateral_reach_m` (as its own later regions)
     label_press_m = 0.08
     label_press_speed_mps = 0.04
+    # with the task's `reach_on_arrival`: over the base's last this much to its stop before the board
+    # the hand moves from the carry pose to where the press starts, as the pick's hand goes down
+    # within `near_m` (docs/policy.md "Why the press may not start")
+    arrival_reach_m = 0.10
 
     def __init__(self, task, wbc, force: bool = True):
         super().__init__(task, wbc, force)
@@ -197,6 +201,14 @@ class WipeOperator(Operator):
             u, dist = self.drive_to(sim, goal, 0.0)
             carry_z = task.board_mid_z_m if task.carry_at_centre else zc  # the hand's height on the way
             ee_b = np.array([self.board_reach_m - 0.08, 0.0, carry_z - float(base_pose(sim)[0][2])])
+            to_stop_m = float(np.linalg.norm(pos[:2] - press_at))  # not `dist`: the goal may be a detour
+            if task.reach_on_arrival and to_stop_m < self.arrival_reach_m:
+                # the press's first target (as the press state sets it), blended in with the distance
+                y0, z0 = self._raster(box)[0]
+                depth0 = -0.06 if self.surface_m is None else self.surface_m - 0.02
+                start_b = self.ee_world_to_body(sim, [contact_x(z0) + depth0, y0, z0])
+                a = 1.0 - to_stop_m / self.arrival_reach_m
+                ee_b = (1.0 - a) * ee_b + a * start_b
             speed = np.linalg.norm(sim.data.qvel[0:2])
             # a region within the arm's lateral reach of where the base already stands: no base move
             in_reach = abs(pos[0] - goal[0]) < 0.03 and abs(pos[1] - base_y) < self.lateral_reach_m

@@ -104,6 +104,17 @@ class Wipe(Task):
             "1: the operator carries the eraser at the board's mid height, then moves it to the stain at the board",
             (0, 1),
         ),
+        # and when its hand leaves the carry pose: 1 moves it to where the press starts over the base's
+        # last 10 cm to the stop, so the press does not start on the one frame the base stops (a moment
+        # a policy's observation hardly shows; docs/policy.md "Why the press may not start")
+        "reach_on_arrival": Param(
+            0.0,
+            0,
+            0,
+            "flag",
+            "1: the operator's hand moves from the carry pose to the press start over the base's last 10 cm",
+            (0, 1),
+        ),
         # and how often it wipes every region before it judges the board: 1 stops after the first
         # pass that leaves it clean, so its demonstrations show a second pass only where that fell short
         "min_passes": Param(1.0, 0, 0, "passes", "the operator wipes every region at least this often", (1, 3)),
@@ -139,6 +150,7 @@ class Wipe(Task):
             "carry_at_centre",
             "min_passes",
             "board_camera",
+            "reach_on_arrival",
         ):
             setattr(self, name, self.draw(name))
         variant = params.variant or "id"
