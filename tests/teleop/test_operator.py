@@ -193,6 +193,28 @@ def test_with_carry_at_centre_the_wiping_hand_rides_at_the_board_mid_height_and_
     assert abs(np.median(z) - mid) < 0.02, (np.median(z), mid)
 
 
+def test_with_reach_on_arrival_the_wiping_hand_leaves_the_carry_pose_before_the_base_stops(tmp_path):
+    from fwbc.control.wbc import WBC
+    from fwbc.data.stream import read_stream
+    from fwbc.teleop.wipe import WipeOperator
+
+    params = ("reach_on_arrival=1",)
+    rec = run_episode("wipe", 0, 10, tmp_path, cameras=False, task_params=params)
+    assert rec.stage >= 3, rec.stage_times_s  # it still presses and wipes
+    st = read_stream(tmp_path / rec.stream)
+    wbc = WBC()
+    touch = int(np.flatnonzero((st["stage"] >= 2) & (st["gt_wrench_ee"][:, 0] < -5.0))[0])
+    stop_xy = st["gt_base_pos"][touch, :2]
+    driving = np.abs(st["base_cmd_nom"][:, 0]) > 0.01  # the operator still commands the base forward
+    to_stop = np.linalg.norm(st["gt_base_pos"][:, :2] - stop_xy, axis=1)
+    # its last 6 cm to the stop before the first touch, the base still commanded (before the press state)
+    last_cm = np.flatnonzero((np.arange(len(driving)) < touch) & (st["stage"] == 2) & driving & (to_stop < 0.06))
+    assert len(last_cm) > 20
+    hand_x_b = np.array([wbc.ee_pose_body(q).translation[0] for q in st["arm_q"][last_cm]])
+    carry_x_b = WipeOperator.board_reach_m - 0.08  # the carry pose's hand ahead of the base
+    assert hand_x_b.max() > carry_x_b + 0.015, (hand_x_b.max(), carry_x_b)
+
+
 def test_with_min_passes_the_wiping_operator_wipes_a_clean_board_again_before_it_puts_the_eraser_back():
     for passes, then in ((1, "to_table"), (2, "to_board")):
         task, op_cls, sim, wbc, s = start_task("wipe", 6, task_params=(f"min_passes={passes}",))
