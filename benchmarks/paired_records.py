@@ -14,11 +14,11 @@ Run: python benchmarks/paired_records.py --pair CONTROL NEW [--pair CONTROL2 NEW
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
+from fwbc.data.jsonl import read_jsonl
 from fwbc.eval.report import add_json_arg, write_figures
 from fwbc.eval.success_bench import bootstrap_ci
 
@@ -39,14 +39,7 @@ def read_record(path: str | Path, variant: str | None = None) -> dict[int, dict]
     p = p / "trials.jsonl" if p.is_dir() else p
     if not p.is_file():
         raise FileNotFoundError(f"{path}: no trials.jsonl (a `fwbc bench success --out` folder or its trials.jsonl)")
-    trials = []
-    for n, line in enumerate(p.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            trials.append(json.loads(line))
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{p}:{n}: not a JSON line ({e.msg}); a truncated record?") from None
+    trials = read_jsonl(p)
     if variant is not None:
         trials = [t for t in trials if t["variant"] == variant]
     kinds = {(t["variant"], t["task"]) for t in trials}

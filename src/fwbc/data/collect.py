@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fwbc.data.jsonl import append_jsonl, read_jsonl
 from fwbc.robot.interface import POLICY_HZ  # noqa: F401  (the dataset's frame rate, re-exported)
 from fwbc.robot.kinematics import leg_fk_sagittal
 
@@ -144,18 +145,7 @@ def body_height_m(leg_q: np.ndarray, fig) -> float:
 
 # ---- plans, manifest, resume --------------------------------------------------------------------
 def read_manifest(out_dir: Path) -> list[dict]:
-    path = out_dir / "manifest.jsonl"
-    if not path.exists():
-        return []
-    rows = []
-    for n, line in enumerate(path.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError as e:
-            raise DatasetFileError(f"{path}: line {n} is not valid JSON (truncated?): {e}") from e
-    return rows
+    return read_jsonl(Path(out_dir) / "manifest.jsonl", error=DatasetFileError)
 
 
 def list_episodes(folder: str | os.PathLike, subfolders: bool = False) -> list[tuple[Path, dict]]:
@@ -168,10 +158,7 @@ def list_episodes(folder: str | os.PathLike, subfolders: bool = False) -> list[t
 
 
 def append_manifest(out_dir: Path, summary: EpisodeSummary) -> None:
-    with open(out_dir / "manifest.jsonl", "a") as f:
-        f.write(json.dumps(asdict(summary)) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
+    append_jsonl(out_dir / "manifest.jsonl", asdict(summary))
 
 
 def write_manifest(out_dir: Path, rows: list[dict]) -> None:

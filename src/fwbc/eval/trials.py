@@ -3,38 +3,25 @@ benchmark continues where it stopped (trials already in the file are skipped).""
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Callable
 from pathlib import Path
+
+from fwbc.data.jsonl import append_jsonl, read_jsonl
 
 
 class TrialLog:
     def __init__(self, path: str | os.PathLike, key: Callable[[dict], tuple]):
         self.path, self.key = Path(path), key
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.done: dict[tuple, dict] = {}
-        lines = self.path.read_text().splitlines() if self.path.exists() else []
-        for n, line in enumerate(lines, 1):
-            if not line.strip():
-                continue
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError:
-                if n == len(lines):  # the line a kill cut short: dropped, that trial runs again
-                    self.path.write_text("".join(x + "\n" for x in lines[:-1]))
-                    continue
-                raise ValueError(f"{self.path}: line {n} is not valid JSON") from None
-            self.done[self.key(row)] = row
+        # a last line a kill cut short is dropped (that trial runs again); any other broken line is refused
+        self.done: dict[tuple, dict] = {self.key(row): row for row in read_jsonl(self.path, repair=True)}
 
     def __contains__(self, key: tuple) -> bool:
         return key in self.done
 
     def append(self, row: dict) -> None:
-        with self.path.open("a") as f:
-            f.write(json.dumps(row) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+        append_jsonl(self.path, row)
         self.done[self.key(row)] = row
 
 
