@@ -707,7 +707,8 @@ def build_parser() -> argparse.ArgumentParser:
         default="",
         help="memory features appended to the state, comma-separated: gripper_held (has the gripper held something "
         "this episode), gripper_held_age (how long ago it latched, full at 10 s), "
-        "gripper_held_age60 (the same, full at 60 s)",
+        "gripper_held_age60 (the same, full at 60 s), held_base_dx / held_base_dy (the base's displacement since "
+        "the latch, dead-reckoned from the nominal base commands)",
     )
     pt.add_argument("--extra-data", nargs="*", default=[], help="more collect folders (DAgger rounds), same split rule")
     pt.add_argument(

@@ -65,3 +65,29 @@ def test_gripper_held_age_counts_from_the_latch_and_is_full_after_ten_seconds():
     before_full = slice(None, latched + n_full)
     np.testing.assert_allclose(m["gripper_held_age60"][before_full], m["gripper_held_age"][before_full] / 6, rtol=1e-5)
     assert 0.15 < m["gripper_held_age60"][-1] < 0.2  # 11 s after the latch
+
+
+def test_held_base_displacement_is_the_command_integrated_since_the_latch():
+    from fwbc.data.collect import GRIPPER_HELD_FRAMES, POLICY_HZ, memory_sequences
+
+    n_pre, n_after = 3, 30  # 2 s after the latch at 15 Hz
+    q = [0.04] * n_pre + [0.023] * (GRIPPER_HELD_FRAMES + n_after)
+    n = len(q)
+    nom = np.tile([0.3, -0.2, 0.0], (n, 1))  # driving before the latch too: it does not count
+    m = memory_sequences(q, nom)
+    latched = n_pre + GRIPPER_HELD_FRAMES - 1
+    assert np.all(m["held_base_dx"][: latched + 1] == 0.5) and np.all(m["held_base_dy"][: latched + 1] == 0.5)
+    steps = n - 1 - latched  # frames integrated after the latch
+    np.testing.assert_allclose(m["held_base_dx"][-1], 0.5 + 0.3 * steps / POLICY_HZ / 2, rtol=1e-5)
+    np.testing.assert_allclose(m["held_base_dy"][-1], 0.5 - 0.2 * steps / POLICY_HZ / 2, rtol=1e-5)
+    # a quarter turn right after the latch: driving "ahead" afterwards moves the base aside (−y)
+    turn = np.zeros((n, 3))
+    turn[latched + 1 : latched + 16, 2] = -np.pi / 2  # 15 frames = 1 s at −90°/s
+    turn[latched + 16 :, 0] = 0.3
+    m = memory_sequences(q, turn)
+    ahead = 0.3 * (n - (latched + 16)) / POLICY_HZ  # rows latched + 16 … n − 1
+    np.testing.assert_allclose([m["held_base_dx"][-1], m["held_base_dy"][-1]], [0.5, 0.5 - ahead / 2], atol=1e-5)
+    # bounded under any input: NaN commands count as standing still, far drives clip to [0, 1]
+    wild = np.tile([np.nan, 1e6, np.inf], (n, 1))
+    m = memory_sequences(q, wild)
+    assert np.all(np.isfinite(m["held_base_dx"])) and m["held_base_dx"].min() >= 0 and m["held_base_dy"].max() <= 1

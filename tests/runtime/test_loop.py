@@ -132,7 +132,7 @@ def test_the_loops_latch_is_the_datasets_over_the_recorded_frames(tmp_path):
     with np.load(tmp_path / "frames" / "ep_000000.npz") as fr:
         loop_memory = {n: fr[n] for n in MEMORY_KEYS}
         state = fr["state"]
-    for name, seq in memory_sequences(state[:, 6]).items():
-        np.testing.assert_allclose(loop_memory[name], seq, rtol=1e-6)  # float32 in the dataset
+    for name, seq in memory_sequences(state[:, 6], state[:, 12:15]).items():
+        np.testing.assert_allclose(loop_memory[name], seq, rtol=1e-6, atol=1e-6)  # float32 in the dataset
     assert loop_memory["gripper_held"][0] == 0.0 and loop_memory["gripper_held"][-1] == 1.0
     assert 0.0 < loop_memory["gripper_held_age"][-1] < 1.0  # latched less than 10 s ago

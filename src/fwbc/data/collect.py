@@ -85,7 +85,10 @@ class EpisodeSummary:
 
 
 # memory features (`--memory`): name → batch key; each (1,) per frame, in [0, 1]
-MEMORY_KEYS = {n: f"observation.{n}" for n in ("gripper_held", "gripper_held_age", "gripper_held_age60")}
+MEMORY_KEYS = {
+    n: f"observation.{n}"
+    for n in ("gripper_held", "gripper_held_age", "gripper_held_age60", "held_base_dx", "held_base_dy")
+}
 MEMORY_KEY = MEMORY_KEYS["gripper_held"]
 # fingers stopped by something between the pads: open is 0.04 m, an empty close ≈ 0; the eraser
 # holds them at 0.023 m, the door handle at 0.010 m (the demonstrations' frames)
@@ -99,6 +102,9 @@ GRIPPER_HELD_AGE_FULL_S = 10.0
 # that has not wiped by then reads as much "placing" as "wiping" and goes back (docs/policy.md, session 31)
 GRIPPER_HELD_AGE60_FULL_S = 60.0
 AGE_FULL_S = {"gripper_held_age": GRIPPER_HELD_AGE_FULL_S, "gripper_held_age60": GRIPPER_HELD_AGE60_FULL_S}
+# `held_base_d{x,y}` map a displacement d in [−1, 1] m to (d + 1)/2: wiping's carry from the eraser to the
+# board stop is ≈ +0.5 m ahead and −0.7 m aside (eraser at y 0.72 ± 0.03 m, board centred on y 0)
+HELD_BASE_SPAN_M = 1.0
 
 
 class GripperHeldLatch:
@@ -113,27 +119,47 @@ class GripperHeldLatch:
       table) is the demonstrations' Place, and the policies let go again (docs/policy.md).
     - `gripper_held_age60`: the same over `GRIPPER_HELD_AGE60_FULL_S` (never full within a wiping
       demonstration, so it also tells wiping from placing).
+    - `held_base_dx`, `held_base_dy`: how far the base has moved since the latch, ahead and aside in
+      its heading at the latch, dead-reckoned from the nominal base commands (the state's
+      `base_nom_prev_*`, each held over one frame) — a command odometry, not a position sensor —
+      as (d + 1 m)/2 m clipped to [0, 1] (0.5 before the latch). Why: the state has no base motion
+      once `base_nom_prev_*` are dropped, and the wiping policies drove past the board's stop
+      sideways (docs/policy.md, session 41).
     The same class serves the dataset (`memory_sequences`) and the loop (fwbc.runtime.loop)."""
 
     def __init__(self):
         self.run, self.held, self.frames_since = 0, False, 0
+        self.d_m, self.yaw_rad = np.zeros(2), 0.0  # displacement and heading since the latch
 
-    def update(self, gripper_q_m: float) -> dict[str, float]:
-        """Advance one frame; the memory features now (name → value in [0, 1])."""
+    def update(self, gripper_q_m: float, base_nom_prev=(0.0, 0.0, 0.0)) -> dict[str, float]:
+        """Advance one frame (gripper encoder, previous nominal base command vx, vy m/s, wz rad/s);
+        the memory features now (name → value in [0, 1])."""
         lo, hi = GRIPPER_HELD_Q_M
         q = float(gripper_q_m)
         self.run = self.run + 1 if lo < q < hi else 0  # NaN is outside the band
         if self.held:
             self.frames_since += 1
+            vx, vy, wz = (float(v) if np.isfinite(v) else 0.0 for v in np.asarray(base_nom_prev, float).reshape(3))
+            c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
+            self.d_m += np.array([c * vx - s * vy, s * vx + c * vy]) / POLICY_HZ
+            self.yaw_rad += wz / POLICY_HZ
         self.held = self.held or self.run >= GRIPPER_HELD_FRAMES
         age_s = self.frames_since / POLICY_HZ
-        return {"gripper_held": float(self.held)} | {n: min(age_s / full, 1.0) for n, full in AGE_FULL_S.items()}
+        d = np.clip((self.d_m + HELD_BASE_SPAN_M) / (2 * HELD_BASE_SPAN_M), 0.0, 1.0)
+        return (
+            {"gripper_held": float(self.held)}
+            | {n: min(age_s / full, 1.0) for n, full in AGE_FULL_S.items()}
+            | {"held_base_dx": float(d[0]), "held_base_dy": float(d[1])}
+        )
 
 
-def memory_sequences(gripper_q_m: np.ndarray) -> dict[str, np.ndarray]:
-    """The latch over one episode's frames (gripper_q of each 15 Hz frame, in order): name → (n,)."""
+def memory_sequences(gripper_q_m: np.ndarray, base_nom_prev: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The latch over one episode's frames (gripper_q of each 15 Hz frame, in order, and the frames'
+    previous nominal base commands (n, 3); none: standing still): name → (n,)."""
+    q = np.asarray(gripper_q_m, float).reshape(-1)
+    nom = np.zeros((len(q), 3)) if base_nom_prev is None else np.asarray(base_nom_prev, float).reshape(len(q), 3)
     latch = GripperHeldLatch()
-    rows = [latch.update(q) for q in np.asarray(gripper_q_m, float).reshape(-1)]
+    rows = [latch.update(qi, v) for qi, v in zip(q, nom, strict=True)]
     return {n: np.array([r[n] for r in rows], np.float32) for n in MEMORY_KEYS}
 
 

@@ -122,14 +122,16 @@ def memory_by_episode(hf_dataset) -> dict[int, dict[str, np.ndarray]]:
     hf = hf_dataset.with_format("numpy", columns=["fwbc_episode", "frame_index", "observation.state"])
     ep = np.asarray(hf["fwbc_episode"]).reshape(-1)
     j = np.asarray(hf["frame_index"]).reshape(-1)
-    q = np.asarray(hf["observation.state"])[:, STATE_NAMES.index("gripper_q")]
+    state = np.asarray(hf["observation.state"])
+    q = state[:, STATE_NAMES.index("gripper_q")]
+    nom = state[:, [STATE_NAMES.index(f"base_nom_prev_{c}") for c in ("vx", "vy", "wz")]]
     out = {}
     for e in np.unique(ep):
         sel = np.flatnonzero(ep == e)
         sel = sel[np.argsort(j[sel])]
         if not np.array_equal(j[sel], np.arange(len(sel))):
             raise PolicyDataError(f"episode {int(e)}: frame indices are not 0…{len(sel) - 1}")
-        out[int(e)] = memory_sequences(q[sel])
+        out[int(e)] = memory_sequences(q[sel], nom[sel])
     return out
 
 

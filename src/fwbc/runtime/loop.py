@@ -220,7 +220,7 @@ class ControlLoop:
         hist_gt: History | None = self.gt_buf.history_at(s.t_s) if self.world is not None else None
         hist_est: History | None = self.est_buf.history_at(s.t_s) if self.est is not None else None
         state = policy_state(s, self.prev_nom, self.figures)
-        memory = self.memory_latch.update(s.gripper_q)
+        memory = self.memory_latch.update(s.gripper_q, self.prev_nom)
         return PolicyObservation(s.t_s, k, state, self.task_text, images, hist_gt, hist_est, memory)
 
     # ---- one tick ----------------------------------------------------------------------------
