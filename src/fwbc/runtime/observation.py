@@ -4,7 +4,8 @@ by collection (the dataset's frames) and deployment (the policy's inputs), so th
 - `policy_state`: `observation.state` (16,), in `STATE_NAMES` order.
 - `GripperHeldLatch` (fwbc.data.collect): the episode memory — `observation.gripper_held` (has the gripper held
   something yet), `observation.gripper_held_age` and `observation.gripper_held_age60` (how long ago it latched, full
-  at 10 and 60 s), for policies trained with `--memory`.
+  at 10 and 60 s), `observation.held_base_dx` / `_dy` (the base's command-odometry travel since the latch), for
+  policies trained with `--memory`.
 - the 16-D `action` of a frame: `fwbc.control.action.executed_action` (the operator uses it too).
 - `Cameras`: offscreen renderings of the three cameras at one size.
 - `PolicyObservation` / `policy_batch`: one frame's inputs in the keys and layout of the dataset
