@@ -15,6 +15,16 @@ TRIAL_RECORDS = {
 }
 
 
+def _load(name: str):
+    """A benchmark script as a module (benchmarks/ is not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def test_every_benchmark_writes_its_figures_through_the_one_helper():
     scripts = sorted(p for p in BENCHMARKS.glob("*.py") if not p.name.startswith("_"))
     assert len(scripts) > 20
@@ -28,11 +38,7 @@ def test_every_benchmark_writes_its_figures_through_the_one_helper():
 
 
 def test_door_grasp_probe_sorts_closes_by_what_the_pads_hold():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("door_grasp_probe", BENCHMARKS / "door_grasp_probe.py")
-    probe = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(probe)
+    probe = _load("door_grasp_probe")
 
     def rows(finger_after_close_m: float, reopen_at: int | None = None) -> list[dict]:
         out = []
@@ -68,15 +74,12 @@ def test_door_grasp_probe_sorts_closes_by_what_the_pads_hold():
 
 
 def test_door_close_offsets_reads_the_first_close_at_the_handle_and_the_arm_then(tmp_path, monkeypatch):
-    import importlib.util
     import sys
 
     import numpy as np
 
     monkeypatch.syspath_prepend(str(BENCHMARKS))  # the script imports door_grasp_probe beside it
-    spec = importlib.util.spec_from_file_location("door_close_offsets", BENCHMARKS / "door_close_offsets.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _load("door_close_offsets")
     sys.modules.pop("door_grasp_probe", None)
     t = np.arange(0.0, 2.0, 0.005)
     q = np.zeros((len(t), 6))
@@ -113,15 +116,12 @@ def test_door_close_offsets_reads_the_first_close_at_the_handle_and_the_arm_then
 
 
 def test_door_reach_depth_puts_world_points_in_the_base_frame(monkeypatch):
-    import importlib.util
     import sys
 
     import numpy as np
 
     monkeypatch.syspath_prepend(str(BENCHMARKS))
-    spec = importlib.util.spec_from_file_location("door_reach_depth", BENCHMARKS / "door_reach_depth.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _load("door_reach_depth")
     sys.modules.pop("door_grasp_probe", None)
     sys.modules.pop("door_close_offsets", None)
     yaw90 = np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])  # base facing world +y
@@ -130,15 +130,12 @@ def test_door_reach_depth_puts_world_points_in_the_base_frame(monkeypatch):
 
 
 def test_door_push_stalls_sorts_manipulate_stops_by_what_the_base_did(monkeypatch):
-    import importlib.util
     import sys
 
     import numpy as np
 
     monkeypatch.syspath_prepend(str(BENCHMARKS))  # the script imports door_close_offsets beside it
-    spec = importlib.util.spec_from_file_location("door_push_stalls", BENCHMARKS / "door_push_stalls.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _load("door_push_stalls")
     for name in ("door_close_offsets", "door_grasp_probe"):
         sys.modules.pop(name, None)
     t = np.arange(0.0, 40.0, 1 / 200)
@@ -166,13 +163,9 @@ def test_door_push_stalls_sorts_manipulate_stops_by_what_the_base_did(monkeypatc
 
 
 def test_wipe_pick_closes_reads_a_close_on_the_eraser_the_latch_and_a_close_on_air():
-    import importlib.util
-
     import numpy as np
 
-    spec = importlib.util.spec_from_file_location("wipe_pick_closes", BENCHMARKS / "wipe_pick_closes.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _load("wipe_pick_closes")
     t = np.arange(0.0, 12.0, 1 / 200)
     finger = np.full(len(t), 0.040)
     finger[(t >= 5.0) & (t < 5.9)] = 0.0233  # the eraser between the pads for 0.9 s, then open again
@@ -193,15 +186,11 @@ def test_wipe_pick_closes_reads_a_close_on_the_eraser_the_latch_and_a_close_on_a
 
 
 def test_stroke_trace_keeps_the_presses_on_the_board_and_reads_the_raster_rows():
-    import importlib.util
-
     import numpy as np
 
     from fwbc.runtime.tasks import make_task
 
-    spec = importlib.util.spec_from_file_location("stroke_trace", BENCHMARKS / "stroke_trace.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _load("stroke_trace")
     task, _ = make_task("wipe", 3, variant="id")
     n = 400
     z = np.where(np.arange(n) < 200, 0.70, 0.74)  # two rows of 1 s each
@@ -212,15 +201,6 @@ def test_stroke_trace_keeps_the_presses_on_the_board_and_reads_the_raster_rows()
     normal_n, touch = mod.board_presses(task, hand, force)
     assert np.allclose(normal_n, 15.0) and touch[:300].all() and not touch[300:].any()
     assert mod.raster_rows(hand[touch, 2]) == [70, 74]
-
-
-def _load(name: str):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _wipe_trial(seed: int, cleaned: float, peak_n: float, stages=(1, 1, 0, 0, 0)) -> dict:

@@ -124,7 +124,7 @@ class GripperHeldLatch:
       `base_nom_prev_*`, each held over one frame) — a command odometry, not a position sensor —
       as (d + 1 m)/2 m clipped to [0, 1] (0.5 before the latch). Why: the state has no base motion
       once `base_nom_prev_*` are dropped, and the wiping policies drove past the board's stop
-      sideways (docs/policy.md, session 41).
+      sideways (docs/policy.md, session 41; not in the wiping recipe: mixed over two runs).
     The same class serves the dataset (`memory_sequences`) and the loop (fwbc.runtime.loop)."""
 
     def __init__(self):

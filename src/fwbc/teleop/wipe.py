@@ -81,6 +81,11 @@ class WipeOperator(Operator):
         m = float(half_width_m)
         return np.random.default_rng(seed).uniform(-m, m, n) if m > 0 else np.zeros(n)
 
+    def _press_start_depth_m(self) -> float:
+        """Where the press starts along the board normal, from the face: 6 cm before the nominal
+        surface, or 2 cm before where it was felt."""
+        return -0.06 if self.surface_m is None else self.surface_m - 0.02
+
     def _raster(self, box) -> list[np.ndarray]:
         y0, y1, z0, z1 = box
         zs = np.arange(z1 - 0.02, z0 + 0.02 - 1e-9, -self.stroke_step_m)
@@ -205,8 +210,7 @@ class WipeOperator(Operator):
             if task.reach_on_arrival and to_stop_m < self.arrival_reach_m:
                 # the press's first target (as the press state sets it), blended in with the distance
                 y0, z0 = self._raster(box)[0]
-                depth0 = -0.06 if self.surface_m is None else self.surface_m - 0.02
-                start_b = self.ee_world_to_body(sim, [contact_x(z0) + depth0, y0, z0])
+                start_b = self.ee_world_to_body(sim, [contact_x(z0) + self._press_start_depth_m(), y0, z0])
                 a = 1.0 - to_stop_m / self.arrival_reach_m
                 ee_b = (1.0 - a) * ee_b + a * start_b
             speed = np.linalg.norm(sim.data.qvel[0:2])
@@ -223,8 +227,7 @@ class WipeOperator(Operator):
             )
             if press_here or (dist < 0.015 and speed < 0.03 and (abs(pos[1] - base_y) < 0.02 or in_reach)):
                 self.path = self._raster(box)
-                # start the press 6 cm before the nominal surface, or 2 cm before where it was felt
-                self.depth_m = -0.06 if self.surface_m is None else self.surface_m - 0.02
+                self.depth_m = self._press_start_depth_m()
                 self.goto("press", t)
             return self.output(sim, s, u, ee_pos_b=ee_b, gripper=CLOSED, phase="contact-hold")
         if st == "press":
