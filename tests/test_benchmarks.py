@@ -247,3 +247,32 @@ def test_paired_records_refuses_truncated_or_disjoint_records(tmp_path):
         pr.read_record(b)
     with pytest.raises(FileNotFoundError):
         pr.read_record(tmp_path / "nothing")
+
+
+def test_wipe_stain_height_rebuilds_each_trials_stain_and_splits_by_the_band(tmp_path, monkeypatch):
+    import numpy as np
+    import pytest
+
+    from fwbc.runtime.tasks import make_task
+
+    monkeypatch.syspath_prepend(str(BENCHMARKS))  # the script imports paired_records beside it
+    mod = _load("wipe_stain_height")
+    trials = [_wipe_trial(s, c, f) for s, c, f in ((33000, 0.5, 40.0), (33003, 0.0, 45.0), (33007, 0.1, 50.0))]
+    trials.append(_wipe_trial(33010, 0.0, 0.0))  # never touched: listed, not counted
+    for t, fam in zip(trials, ("id", "id", "ood", "ood")):
+        t["metrics"]["stain_family"] = fam
+    out = mod.stain_height([str(_write(tmp_path / "r", trials))], band_m=(0.78, 0.81))
+    assert out["n_trials"] == 4 and out["n_touched"] == 3
+    task, _ = make_task("wipe", 33003, variant="id")
+    b = np.array(task.stain_boxes(margin_m=0.0))
+    row = next(r for r in out["trials"] if r["seed"] == 33003)
+    assert row["z_min"] == pytest.approx(b[:, 2].min()) and row["z_max"] == pytest.approx(b[:, 3].max())
+    assert row["z_max"] < 0.78  # seed 33003's stain lies below the band (traced: a press at z 0.79 cleans 0 %)
+    reaches = [r["z_min"] <= 0.81 and r["z_max"] >= 0.78 for r in out["trials"] if r["touched"]]
+    assert out["cleaned_stain_reaches_band"]["n"] == sum(reaches)
+    assert out["cleaned_stain_misses_band"]["n"] == 3 - sum(reaches)
+    r, (lo, hi) = out["corr_cleaned_z_centre"]["r"], out["corr_cleaned_z_centre"]["ci95"]
+    assert -1 <= lo <= hi <= 1 and -1 <= r <= 1
+    trials[0]["task"] = "door"
+    with pytest.raises(ValueError, match="one variant and task"):
+        mod.stain_height([str(_write(tmp_path / "mixed", trials))])
