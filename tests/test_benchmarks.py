@@ -259,7 +259,7 @@ def test_wipe_stain_height_rebuilds_each_trials_stain_and_splits_by_the_band(tmp
     mod = _load("wipe_stain_height")
     trials = [_wipe_trial(s, c, f) for s, c, f in ((33000, 0.5, 40.0), (33003, 0.0, 45.0), (33007, 0.1, 50.0))]
     trials.append(_wipe_trial(33010, 0.0, 0.0))  # never touched: listed, not counted
-    for t, fam in zip(trials, ("id", "id", "ood", "ood")):
+    for t, fam in zip(trials, ("id", "id", "ood", "ood"), strict=True):
         t["metrics"]["stain_family"] = fam
     out = mod.stain_height([str(_write(tmp_path / "r", trials))], band_m=(0.78, 0.81))
     assert out["n_trials"] == 4 and out["n_touched"] == 3
