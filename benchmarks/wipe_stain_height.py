@@ -7,7 +7,8 @@ the cleaned fraction with the stain's centre height and with its distance aside 
 centre, each with a 95 % bootstrap interval, and the mean cleaned fraction of the trials whose stain
 reaches the height band `--band Z0 Z1` (where traced presses sit) against those whose stain does not.
 A policy that reads the stain from its images cleans about as well wherever the stain lies; one that
-presses at a learned mean height cleans only the stains that reach that height.
+presses at a learned mean height cleans only the stains that reach that height. Its offline counterpart,
+on a collected folder's frames rather than closed-loop trials: benchmarks/stain_targeting.py.
 Run: python benchmarks/wipe_stain_height.py RECORD [RECORD ...] [--band 0.78 0.81] [--json OUT]
 (RECORD: a `fwbc bench success --out` folder of wiping trials, or its trials.jsonl)"""
 
