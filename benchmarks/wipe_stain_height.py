@@ -40,6 +40,8 @@ def _corr_ci(x: np.ndarray, y: np.ndarray, n_boot: int = 5000, seed: int = 0) ->
         i = rng.integers(0, len(x), len(x))
         if np.ptp(x[i]) > 0 and np.ptp(y[i]) > 0:
             draws.append(np.corrcoef(x[i], y[i])[0, 1])
+    if not draws:  # every resample constant in x or y: no interval
+        return r, [float("nan"), float("nan")]
     return r, [float(np.percentile(draws, 2.5)), float(np.percentile(draws, 97.5))]
 
 

@@ -261,18 +261,22 @@ def test_wipe_stain_height_rebuilds_each_trials_stain_and_splits_by_the_band(tmp
     trials.append(_wipe_trial(33010, 0.0, 0.0))  # never touched: listed, not counted
     for t, fam in zip(trials, ("id", "id", "ood", "ood"), strict=True):
         t["metrics"]["stain_family"] = fam
-    out = mod.stain_height([str(_write(tmp_path / "r", trials))], band_m=(0.78, 0.81))
+    out = mod.stain_height([str(_write(tmp_path / "r", trials))], band_m=(0.70, 0.75))
     assert out["n_trials"] == 4 and out["n_touched"] == 3
     task, _ = make_task("wipe", 33003, variant="id")
     b = np.array(task.stain_boxes(margin_m=0.0))
     row = next(r for r in out["trials"] if r["seed"] == 33003)
     assert row["z_min"] == pytest.approx(b[:, 2].min()) and row["z_max"] == pytest.approx(b[:, 3].max())
-    assert row["z_max"] < 0.78  # seed 33003's stain lies below the band (traced: a press at z 0.79 cleans 0 %)
-    reaches = [r["z_min"] <= 0.81 and r["z_max"] >= 0.78 for r in out["trials"] if r["touched"]]
-    assert out["cleaned_stain_reaches_band"]["n"] == sum(reaches)
-    assert out["cleaned_stain_misses_band"]["n"] == 3 - sum(reaches)
+    # the stains: 33000 z 0.67-0.77 and 33003 z 0.57-0.71 reach the band, 33007 z 0.51-0.65 does not
+    assert out["cleaned_stain_reaches_band"] == {"mean": pytest.approx(0.25), "n": 2}
+    assert out["cleaned_stain_misses_band"] == {"mean": pytest.approx(0.1), "n": 1}
+    z_centres = [0.72, 0.64, 0.58]  # of the three touched trials; the untouched one (0.51) is left out
     r, (lo, hi) = out["corr_cleaned_z_centre"]["r"], out["corr_cleaned_z_centre"]["ci95"]
-    assert -1 <= lo <= hi <= 1 and -1 <= r <= 1
+    assert r == pytest.approx(np.corrcoef(z_centres, [0.5, 0.0, 0.1])[0, 1], abs=0.02)
+    assert -1 <= lo <= hi <= 1
+    door = [dict(t, task="door") for t in trials]
+    with pytest.raises(ValueError, match="not wiping"):
+        mod.stain_height([str(_write(tmp_path / "door", door))])
     trials[0]["task"] = "door"
     with pytest.raises(ValueError, match="one variant and task"):
         mod.stain_height([str(_write(tmp_path / "mixed", trials))])
